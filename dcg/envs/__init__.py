@@ -1,0 +1,17 @@
+"""dcg's goal-conditioned environments."""
+
+from dcg.envs.grid import CrossGrid, GridEnv, MazeGrid, grid_observation, point_mass_step
+from dcg.envs.layout import CROSSGRID, LAYOUTS, MAZEGRID, Layout, get_layout
+
+__all__ = [
+    "CROSSGRID",
+    "LAYOUTS",
+    "MAZEGRID",
+    "CrossGrid",
+    "GridEnv",
+    "Layout",
+    "MazeGrid",
+    "get_layout",
+    "grid_observation",
+    "point_mass_step",
+]

@@ -1,0 +1,210 @@
+"""The map of a continuous grid world: bounds, walls, start and target region, as data.
+
+A :class:`Layout` answers every geometric question dcg asks of a map: is a point feasible, how far is the next wall
+along each axis, where does a move stop when it meets a wall, and it samples uniform feasible points and points of
+the target region. The grid envs, the gymnasium envs and the plots all read the same object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+
+__all__ = ["Layout", "CROSSGRID", "MAZEGRID", "LAYOUTS", "get_layout"]
+
+Box = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """An axis-aligned map: the square ``[low, high]^2``, rectangular walls, a start point and a target box.
+
+    Walls are closed rectangles ``(x0, y0, x1, y1)``; a point is *feasible* when it lies inside the bounds and not
+    strictly inside any wall, so a point on a wall's face is feasible (the agent can slide along it).
+
+    Args:
+        name (str): the layout's name.
+        walls (tuple of boxes): the walls, each ``(x0, y0, x1, y1)`` with ``x0 < x1`` and ``y0 < y1``.
+        target (box): the target region ``(x0, y0, x1, y1)``; must be feasible everywhere.
+
+    Keyword Args:
+        start (tuple of float): the start point, default the origin.
+        low (float): the lower bound of both coordinates, default ``-1``.
+        high (float): the upper bound of both coordinates, default ``1``.
+
+    Examples:
+        >>> import torch
+        >>> from dcg.envs.layout import CROSSGRID
+        >>> CROSSGRID.is_feasible(torch.tensor([[0.0, 0.0], [0.9, 0.9]]))
+        tensor([ True, False])
+        >>> points = CROSSGRID.sample_uniform(5, generator=torch.Generator().manual_seed(0))
+        >>> bool(CROSSGRID.is_feasible(points).all())
+        True
+    """
+
+    name: str
+    walls: tuple[Box, ...]
+    target: Box
+    start: tuple[float, float] = (0.0, 0.0)
+    low: float = -1.0
+    high: float = 1.0
+    _walls: torch.Tensor = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for w in self.walls:
+            if len(w) != 4 or not (w[0] < w[2] and w[1] < w[3]):
+                raise ValueError(f"each wall must be (x0, y0, x1, y1) with x0 < x1 and y0 < y1, got {w}.")
+        walls = torch.tensor(self.walls, dtype=torch.float32).reshape(-1, 4)
+        object.__setattr__(self, "_walls", walls)
+        if not bool(self.is_feasible(torch.tensor([self.start])).all()):
+            raise ValueError(f"start {self.start} of layout {self.name!r} is not feasible.")
+
+    # -- geometry -----------------------------------------------------------------------------------------------
+    def walls_tensor(self, device: torch.device | str | None = None) -> torch.Tensor:
+        """The walls as a ``[n_walls, 4]`` float tensor of ``(x0, y0, x1, y1)`` rows."""
+        return self._walls.to(device) if device is not None else self._walls
+
+    def is_feasible(self, points: torch.Tensor) -> torch.Tensor:
+        """``True`` for the points (``[..., 2]``) inside the bounds and not strictly inside any wall."""
+        if points.shape[-1] != 2:
+            raise ValueError(f"points must have shape [..., 2], got {tuple(points.shape)}.")
+        w = self.walls_tensor(points.device).to(points.dtype)
+        x, y = points[..., 0:1], points[..., 1:2]
+        inside_wall = (x > w[:, 0]) & (x < w[:, 2]) & (y > w[:, 1]) & (y < w[:, 3])
+        in_bounds = ((points >= self.low) & (points <= self.high)).all(-1)
+        return in_bounds & ~inside_wall.any(-1)
+
+    def limits(self, points: torch.Tensor) -> torch.Tensor:
+        """How far the point can move along each axis before it meets a wall or a bound.
+
+        Returns a ``[..., 4]`` tensor of the coordinates where motion stops: ``(x+, x-, y+, y-)``. A wall blocks
+        motion along x when the point lies strictly within its y-range (and along y when strictly within its
+        x-range), which is exactly when the point cannot slide past it.
+        """
+        w = self.walls_tensor(points.device).to(points.dtype)
+        x, y = points[..., 0:1], points[..., 1:2]
+        in_y = (y > w[:, 1]) & (y < w[:, 3])
+        in_x = (x > w[:, 0]) & (x < w[:, 2])
+        hi = torch.full_like(x, self.high)
+        lo = torch.full_like(x, self.low)
+        inf = torch.tensor(float("inf"), dtype=points.dtype, device=points.device)
+        x_pos = torch.where(in_y & (w[:, 0] >= x), w[:, 0], inf).amin(-1, keepdim=True).minimum(hi)
+        x_neg = torch.where(in_y & (w[:, 2] <= x), w[:, 2], -inf).amax(-1, keepdim=True).maximum(lo)
+        y_pos = torch.where(in_x & (w[:, 1] >= y), w[:, 1], inf).amin(-1, keepdim=True).minimum(hi)
+        y_neg = torch.where(in_x & (w[:, 3] <= y), w[:, 3], -inf).amax(-1, keepdim=True).maximum(lo)
+        return torch.cat([x_pos, x_neg, y_pos, y_neg], -1)
+
+    def distances(self, points: torch.Tensor) -> torch.Tensor:
+        """Distances to the nearest wall or bound in the ``+x, -x, +y, -y`` directions, shape ``[..., 4]``."""
+        lim = self.limits(points)
+        x, y = points[..., 0:1], points[..., 1:2]
+        return torch.cat([lim[..., 0:1] - x, x - lim[..., 1:2], lim[..., 2:3] - y, y - lim[..., 3:4]], -1)
+
+    def move(self, points: torch.Tensor, delta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Move feasible points by ``delta``, stopping at walls; x is resolved first, then y.
+
+        Each axis leg is swept against every wall, so a move of any length never passes through a wall; a blocked
+        axis stops at the wall's face while the other axis still moves (sliding).
+
+        Returns:
+            the new points and a boolean ``[..., 2]`` tensor that is ``True`` where an axis was blocked.
+        """
+        x, y = points[..., 0:1], points[..., 1:2]
+        dx, dy = delta[..., 0:1], delta[..., 1:2]
+        lim = self.limits(points)
+        want_x = x + dx
+        new_x = torch.where(dx > 0, want_x.minimum(lim[..., 0:1]), want_x.maximum(lim[..., 1:2]))
+        lim = self.limits(torch.cat([new_x, y], -1))
+        want_y = y + dy
+        new_y = torch.where(dy > 0, want_y.minimum(lim[..., 2:3]), want_y.maximum(lim[..., 3:4]))
+        blocked = torch.cat([new_x != want_x, new_y != want_y], -1)
+        return torch.cat([new_x, new_y], -1), blocked
+
+    # -- sampling -----------------------------------------------------------------------------------------------
+    def sample_uniform(
+        self,
+        n: int,
+        *,
+        generator: torch.Generator | None = None,
+        device: torch.device | str | None = None,
+    ) -> torch.Tensor:
+        """``n`` points drawn uniformly from the feasible space (by rejection), shape ``[n, 2]``."""
+        return self._rejection_sample(n, (self.low, self.low, self.high, self.high), generator, device)
+
+    def sample_target(
+        self,
+        n: int,
+        *,
+        generator: torch.Generator | None = None,
+        device: torch.device | str | None = None,
+    ) -> torch.Tensor:
+        """``n`` points drawn uniformly from the feasible part of the target region, shape ``[n, 2]``."""
+        return self._rejection_sample(n, self.target, generator, device)
+
+    def _rejection_sample(self, n, box, generator, device) -> torch.Tensor:
+        if not isinstance(n, int) or n < 0:
+            raise ValueError(f"n must be a non-negative int, got {n!r}.")
+        device = torch.device(device) if device is not None else torch.device("cpu")
+        gen_device = generator.device if generator is not None else device
+        lo = torch.tensor(box[:2], device=gen_device)
+        hi = torch.tensor(box[2:], device=gen_device)
+        out, have = [], 0
+        for _ in range(1000):
+            if have >= n:
+                break
+            cand = lo + (hi - lo) * torch.rand(2 * (n - have) + 16, 2, generator=generator, device=gen_device)
+            cand = cand[self.is_feasible(cand)]
+            out.append(cand)
+            have += len(cand)
+        else:
+            raise RuntimeError(f"could not sample {n} feasible points from box {box} of layout {self.name!r}.")
+        return torch.cat(out)[:n].to(device)
+
+    def area_fraction(self) -> float:
+        """The feasible fraction of the square, estimated on a 400 x 400 grid of cell centres."""
+        c = torch.linspace(self.low, self.high, 401)
+        c = (c[1:] + c[:-1]) / 2
+        grid = torch.stack(torch.meshgrid(c, c, indexing="xy"), -1)
+        return float(self.is_feasible(grid).float().mean())
+
+
+CROSSGRID = Layout(
+    name="crossgrid",
+    walls=(
+        (-1.0, 0.25, -0.25, 1.0),
+        (0.25, 0.25, 1.0, 1.0),
+        (-1.0, -1.0, -0.25, -0.25),
+        (0.25, -1.0, 1.0, -0.25),
+    ),
+    target=(0.9, -0.25, 1.0, 0.25),
+)
+"""The thesis's CrossGrid: a plus of arms 0.5 wide; target ``0.9 <= x <= 1, -0.25 <= y <= 0.25`` (eq. 4.1)."""
+
+MAZEGRID = Layout(
+    name="mazegrid",
+    walls=(
+        (0.3, -1.0, 0.4, 0.6),
+        (-0.4, -0.6, -0.3, 1.0),
+    ),
+    target=(0.75, -1.0, 1.0, -0.75),
+)
+"""dcg's MazeGrid (the thesis does not give its walls): three vertical corridors, 0.6-0.7 wide.
+
+The agent starts at the origin in the middle corridor. The wall on its right leaves a gap only at the top
+(``y > 0.6``), so the target in the bottom right corner (``0.75 <= x <= 1, -1 <= y <= -0.75``, eq. 4.2) is reached
+by going up, over and down the right corridor: a U as in Held et al.'s maze. The extra vertical corridor is on the
+left, open only at the bottom (``y < -0.6``), a dead end that an undirected curriculum spends time in. The shortest
+path to the far corner of the target is about 2.4 long, within the 3.0 that 150 steps at the default top speed cover.
+"""
+
+LAYOUTS: dict[str, Layout] = {layout.name: layout for layout in (CROSSGRID, MAZEGRID)}
+
+
+def get_layout(name: str | Layout) -> Layout:
+    """The layout called ``name`` (``"crossgrid"`` or ``"mazegrid"``, any case), or ``name`` if it is a Layout."""
+    if isinstance(name, Layout):
+        return name
+    if not isinstance(name, str) or name.lower() not in LAYOUTS:
+        raise ValueError(f"layout must be a Layout or one of {sorted(LAYOUTS)}, got {name!r}.")
+    return LAYOUTS[name.lower()]
