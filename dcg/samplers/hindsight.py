@@ -1,0 +1,414 @@
+"""The trajectory-aware hindsight (HER) replay-buffer sampler.
+
+:class:`HindsightSampler` is a ``torchrl.data`` :class:`~torchrl.data.replay_buffers.Sampler`: it draws transitions
+uniformly and, for a fraction of them, a hindsight goal: the ``("next", "achieved_goal")`` of another step *of the
+same trajectory*. The goals reach the sampled batch through :class:`dcg.transforms.HindsightRelabel`, the first
+transform of the buffer, which writes them, recomputes the reward and marks the relabelled rows.
+
+Bookkeeping: every stored row knows its trajectory slot and its step within the trajectory, and every trajectory
+slot keeps a small table from step to storage row plus the window of its steps still in the buffer. Writes cost
+O(rows written) (done lazily, at the next sample, because a sampler only sees the storage when it samples);
+sampling costs O(batch). No work scales with the buffer size, except a rare re-layout when a trajectory outgrows
+the table (amortised, the table doubles).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from pathlib import Path
+from typing import Any
+
+import torch
+from tensordict import NestedKey, TensorDictBase
+from torchrl.data.replay_buffers import Sampler
+from torchrl.data.replay_buffers.storages import Storage
+
+__all__ = ["HindsightSampler", "STRATEGIES"]
+
+logger = logging.getLogger(__name__)
+
+STRATEGIES = ("future", "final", "episode", "random")
+
+
+def _as_key(key: NestedKey) -> NestedKey:
+    if isinstance(key, str):
+        return key
+    key = tuple(key)
+    return key[0] if len(key) == 1 else key
+
+
+class HindsightSampler(Sampler):
+    """Uniform transition sampler that chooses hindsight goals from the same trajectory.
+
+    A sampled transition at step ``t`` of its trajectory is relabelled with probability ``relabel_ratio``; its
+    hindsight goal is the ``("next", "achieved_goal")`` of step ``t'`` of the same trajectory where, for the
+    strategies of Andrychowicz et al. (2017):
+
+    - ``"future"``: ``t'`` uniform in ``[t, last]`` (the goal achieved by this step's own action included),
+    - ``"final"``: ``t' = last``,
+    - ``"episode"``: ``t'`` uniform in ``[first, last]``,
+    - ``"random"``: any stored transition's achieved goal (the only strategy that crosses trajectories, by design).
+
+    ``first`` and ``last`` are the trajectory's oldest and newest steps still in the buffer: goals never cross a
+    trajectory boundary, including after the ring buffer wraps around and overwrites a trajectory's beginning.
+    For an episode still being collected, ``last`` is its newest stored step.
+
+    Trajectories are told apart by ``traj_key`` (TorchRL collectors write ``("collector", "traj_ids")``), so
+    ``[n_envs, T]`` batches flattened into the buffer and interleaved writes from several collectors are handled.
+    Data without that key is split at ``done_key`` flags and must then come from one env, in time order.
+
+    The sampler expects a buffer with a 1-D storage of single transitions (flatten collector batches with
+    ``data.reshape(-1)``) and the default round-robin writer, and it must be paired with
+    :class:`dcg.transforms.HindsightRelabel` as the buffer's first transform, which applies the goals.
+
+    Keyword Args:
+        strategy (str): ``"future"`` (default), ``"final"``, ``"episode"`` or ``"random"``.
+        relabel_ratio (float): probability in ``[0, 1]`` that a sampled transition is relabelled. Default ``0.8``
+            (``k = 4`` in HER's terms, ``ratio = k / (k + 1)``). Mutually exclusive with ``k``.
+        k (int, optional): HER's number of relabelled goals per real one; sets ``relabel_ratio = k / (k + 1)``.
+        achieved_goal_key (NestedKey): where hindsight goals are read. Default ``("next", "achieved_goal")``: the
+            goal achieved *after* the action. (TorchRL's own HER buffer defaults to the pre-action goal.)
+        traj_key (NestedKey): the trajectory id entry. Default ``("collector", "traj_ids")``.
+        done_key (NestedKey): the done flag used when ``traj_key`` is absent. Default ``("next", "done")``.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+        >>> from torchrl.envs import CatTensors, Compose
+        >>> from dcg.reward import GoalReward
+        >>> from dcg.samplers import HindsightSampler
+        >>> from dcg.transforms import HindsightRelabel
+        >>> sampler = HindsightSampler(strategy="future", relabel_ratio=0.8)
+        >>> buffer = TensorDictReplayBuffer(
+        ...     storage=LazyTensorStorage(1000),
+        ...     sampler=sampler,
+        ...     transform=Compose(
+        ...         HindsightRelabel(sampler, GoalReward(0.02)),  # first: relabel ...
+        ...         CatTensors(["observation", "desired_goal"], "policy_input", del_keys=False, sort=False),  # ... then
+        ...     ),
+        ...     batch_size=32,
+        ... )
+        >>> T = 10  # one episode of a point walking along x
+        >>> pos = torch.linspace(0, 1, T + 1)[:, None].expand(T + 1, 2)
+        >>> episode = TensorDict(
+        ...     {
+        ...         "observation": pos[:-1], "achieved_goal": pos[:-1], "desired_goal": torch.full((T, 2), 5.0),
+        ...         "collector": {"traj_ids": torch.zeros(T, dtype=torch.long)},
+        ...         "next": {"achieved_goal": pos[1:], "reward": -torch.ones(T, 1),
+        ...                  "done": torch.arange(T)[:, None] == T - 1},
+        ...     },
+        ...     batch_size=[T],
+        ... )
+        >>> _ = buffer.extend(episode)
+        >>> batch = buffer.sample()
+        >>> relabelled = batch["relabelled"].squeeze(-1)
+        >>> bool((batch["desired_goal"][relabelled] <= 1).all())  # hindsight goals come from the trajectory
+        True
+        >>> bool((batch["policy_input"][:, -2:] == batch["desired_goal"]).all())  # CatTensors saw the new goal
+        True
+    """
+
+    def __init__(
+        self,
+        *,
+        strategy: str = "future",
+        relabel_ratio: float | None = None,
+        k: int | None = None,
+        achieved_goal_key: NestedKey = ("next", "achieved_goal"),
+        traj_key: NestedKey = ("collector", "traj_ids"),
+        done_key: NestedKey = ("next", "done"),
+    ) -> None:
+        if strategy not in STRATEGIES:
+            raise ValueError(f"strategy must be one of {STRATEGIES}, got {strategy!r}.")
+        if k is not None and relabel_ratio is not None:
+            raise ValueError("give either relabel_ratio or k, not both.")
+        if k is not None:
+            if not isinstance(k, int) or isinstance(k, bool) or k < 0:
+                raise ValueError(f"k must be an int >= 0, got {k!r}.")
+            relabel_ratio = k / (k + 1)
+        if relabel_ratio is None:
+            relabel_ratio = 0.8
+        if not isinstance(relabel_ratio, (int, float)) or not 0.0 <= relabel_ratio <= 1.0:
+            raise ValueError(f"relabel_ratio must be a number in [0, 1], got {relabel_ratio!r}.")
+        self.strategy = strategy
+        self.relabel_ratio = float(relabel_ratio)
+        self.achieved_goal_key = _as_key(achieved_goal_key)
+        self.traj_key = _as_key(traj_key)
+        self.done_key = _as_key(done_key)
+        self._local = threading.local()
+        self._reset_bookkeeping()
+
+    # -- bookkeeping ------------------------------------------------------------------------------------------
+    def _reset_bookkeeping(self) -> None:
+        self._pending: list[torch.Tensor] = []
+        self._row_slot = torch.full((0,), -1, dtype=torch.long)  # storage row -> trajectory slot (-1: none)
+        self._row_step = torch.zeros(0, dtype=torch.long)  # storage row -> step within its trajectory
+        self._slot_count = torch.zeros(0, dtype=torch.long)  # slot -> steps seen (next step index)
+        self._slot_first = torch.zeros(0, dtype=torch.long)  # slot -> oldest step still stored
+        self._table = torch.zeros(0, 1, dtype=torch.long)  # slot, step % width -> storage row
+        self._slot_of: dict[int, int] = {}  # trajectory id -> slot
+        self._id_of_slot: dict[int, int] = {}
+        self._free_slots: list[int] = []
+        self._next_synthetic_id = 0  # trajectory ids made from done flags when traj_key is absent
+        self._open_synthetic = False  # whether the last synthetic trajectory is still running
+
+    def extend(self, index: torch.Tensor) -> None:
+        """Records written rows; they are read from the storage at the next :meth:`sample`."""
+        index = torch.as_tensor(index)
+        if index.ndim > 1:
+            raise ValueError(
+                "HindsightSampler needs a 1-D storage of single transitions: flatten batches with data.reshape(-1) "
+                f"before extending (got a write index of shape {tuple(index.shape)})."
+            )
+        self._pending.append(index.reshape(-1).to("cpu", torch.long))
+
+    def add(self, index: int) -> None:
+        self.extend(torch.tensor([index]))
+
+    @staticmethod
+    def _storage_td(storage: Storage) -> TensorDictBase:
+        td = getattr(storage, "_storage", None)
+        if not isinstance(td, TensorDictBase):
+            raise TypeError(
+                "HindsightSampler needs a TensorDict storage (LazyTensorStorage or LazyMemmapStorage), got "
+                f"{type(storage).__name__}."
+            )
+        if td.ndim != 1:
+            raise ValueError(
+                "HindsightSampler needs a 1-D storage of single transitions (ndim=1); flatten collector batches "
+                f"with data.reshape(-1). Got a storage of batch size {tuple(td.batch_size)}."
+            )
+        return td
+
+    def _ensure_rows(self, capacity: int) -> None:
+        if len(self._row_slot) < capacity:
+            extra = capacity - len(self._row_slot)
+            self._row_slot = torch.cat([self._row_slot, torch.full((extra,), -1, dtype=torch.long)])
+            self._row_step = torch.cat([self._row_step, torch.zeros(extra, dtype=torch.long)])
+
+    def _alloc_slot(self, traj_id: int) -> int:
+        if self._free_slots:
+            slot = self._free_slots.pop()
+        else:
+            slot = len(self._id_of_slot) + len(self._free_slots)
+            if slot >= len(self._slot_count):
+                n = max(16, 2 * len(self._slot_count))
+                grow = n - len(self._slot_count)
+                self._slot_count = torch.cat([self._slot_count, torch.zeros(grow, dtype=torch.long)])
+                self._slot_first = torch.cat([self._slot_first, torch.zeros(grow, dtype=torch.long)])
+                self._table = torch.cat([self._table, torch.zeros(grow, self._table.shape[1], dtype=torch.long)])
+        self._slot_count[slot] = 0
+        self._slot_first[slot] = 0
+        self._slot_of[traj_id] = slot
+        self._id_of_slot[slot] = traj_id
+        return slot
+
+    def _free_slot(self, slot: int) -> None:
+        traj_id = self._id_of_slot.pop(slot)
+        if self._slot_of.get(traj_id) == slot:
+            del self._slot_of[traj_id]
+        self._free_slots.append(slot)
+
+    def _traj_ids(self, td: TensorDictBase, rows: torch.Tensor) -> torch.Tensor:
+        ids = td.get(self.traj_key, None)
+        if ids is not None:
+            return ids[rows].reshape(len(rows)).to(torch.long)
+        done = td.get(self.done_key, None)
+        if done is None:
+            raise KeyError(
+                f"HindsightSampler needs the trajectory id entry {self.traj_key!r} (written by TorchRL collectors) "
+                f"or the done entry {self.done_key!r} in the stored data; found neither."
+            )
+        done = done[rows].reshape(len(rows)).bool()
+        # a new trajectory starts at the first row unless the previous one is still open, and after every done row
+        starts = torch.cat([torch.tensor([not self._open_synthetic]), done[:-1]])
+        ids = self._next_synthetic_id - 1 + starts.long().cumsum(0)
+        self._next_synthetic_id = int(ids[-1]) + 1
+        self._open_synthetic = not bool(done[-1])
+        return ids
+
+    def _process_pending(self, storage: Storage) -> None:
+        if not self._pending:
+            return
+        td = self._storage_td(storage)
+        written = torch.cat(self._pending)
+        self._pending = []
+        if written.numel() == 0:
+            return
+        self._ensure_rows(len(td))
+        # A row written twice since the last sample holds only its last write: keep each row's last occurrence,
+        # in write order.
+        order = torch.arange(len(written))
+        sorted_rows, perm = torch.sort(written, stable=True)
+        last = torch.ones(len(written), dtype=torch.bool)
+        last[:-1] = sorted_rows[1:] != sorted_rows[:-1]
+        keep = torch.sort(order[perm[last]]).values
+        rows = written[keep]
+        ids = self._traj_ids(td, rows)
+
+        # 1. rows overwritten: their old trajectories lose a prefix (round-robin writes overwrite oldest first)
+        old_slot = self._row_slot[rows]
+        had = old_slot >= 0
+        if bool(had.any()):
+            s, st = old_slot[had], self._row_step[rows][had]
+            self._slot_first.scatter_reduce_(0, s, st + 1, reduce="amax")
+            for slot in torch.unique(s).tolist():
+                if self._slot_first[slot] >= self._slot_count[slot]:
+                    self._free_slot(slot)
+            self._row_slot[rows] = -1
+
+        # 2. map trajectory ids to slots, allocating new ones
+        uniq, inverse = torch.unique(ids, return_inverse=True)
+        slot_of_uniq = torch.tensor(
+            [self._slot_of[i] if i in self._slot_of else self._alloc_slot(i) for i in uniq.tolist()],
+            dtype=torch.long,
+        )
+        slots = slot_of_uniq[inverse]
+
+        # 3. steps: each slot's count plus the row's rank among this write's rows of that slot (write order)
+        by_slot, perm = torch.sort(slots, stable=True)
+        group_start = torch.ones(len(by_slot), dtype=torch.bool)
+        group_start[1:] = by_slot[1:] != by_slot[:-1]
+        pos = torch.arange(len(by_slot))
+        start_pos = torch.where(group_start, pos, torch.zeros_like(pos)).cummax(0).values
+        rank = torch.empty_like(pos)
+        rank[perm] = pos - start_pos
+        steps = self._slot_count[slots] + rank
+        counts = torch.bincount(inverse, minlength=len(uniq))
+        self._slot_count[slot_of_uniq] += counts
+
+        # 4. grow the table if a trajectory's window outgrew it, then write
+        window = int((self._slot_count[slot_of_uniq] - self._slot_first[slot_of_uniq]).max())
+        if window > self._table.shape[1]:
+            self._relayout(max(window, 2 * self._table.shape[1]))
+        self._row_slot[rows] = slots
+        self._row_step[rows] = steps
+        self._table[slots, steps % self._table.shape[1]] = rows
+
+    def _relayout(self, width: int) -> None:
+        width = 1 << (width - 1).bit_length()
+        table = torch.zeros(self._table.shape[0], width, dtype=torch.long)
+        rows = (self._row_slot >= 0).nonzero().squeeze(-1)
+        slots, steps = self._row_slot[rows], self._row_step[rows]
+        live = steps >= self._slot_first[slots]
+        table[slots[live], steps[live] % width] = rows[live]
+        self._table = table
+        logger.debug("hindsight sampler table widened to %d steps", width)
+
+    # -- sampling ---------------------------------------------------------------------------------------------
+    def _rand(self, n: int) -> torch.Tensor:
+        return torch.rand(n, generator=self._rng)
+
+    def sample(self, storage: Storage, batch_size: int) -> tuple[torch.Tensor, dict]:
+        """Draws ``batch_size`` transitions uniformly and their hindsight goals (handed to the relabel transform)."""
+        n = len(storage)
+        if n == 0:
+            raise RuntimeError("Cannot sample from an empty replay buffer.")
+        self._process_pending(storage)
+        td = self._storage_td(storage)
+        achieved = td.get(self.achieved_goal_key, None)
+        if achieved is None:
+            raise KeyError(f"HindsightSampler reads hindsight goals from {self.achieved_goal_key!r}, not in the data.")
+        index = torch.randint(n, (batch_size,), generator=self._rng)
+        relabel = self._rand(batch_size) < self.relabel_ratio
+        if self.strategy == "random":
+            goal_rows = torch.randint(n, (batch_size,), generator=self._rng)
+        else:
+            slot = self._row_slot[index]
+            t = self._row_step[index]
+            first, last = self._slot_first[slot], self._slot_count[slot] - 1
+            if self.strategy == "future":
+                tp = t + (self._rand(batch_size) * (last - t + 1)).long().clamp_max(last - t)
+            elif self.strategy == "final":
+                tp = last
+            else:  # episode
+                tp = first + (self._rand(batch_size) * (last - first + 1)).long().clamp_max(last - first)
+            goal_rows = self._table[slot, tp % self._table.shape[1]]
+        goal_rows = torch.where(relabel, goal_rows, index)
+        self._local.pending = (index, goal_rows, achieved[goal_rows], relabel)
+        return index, {}
+
+    def take_relabelling(self, batch_size: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Returns (and forgets) the last sample's ``(index, goal_rows, goals, relabel_mask)`` of this thread.
+
+        Called by :class:`dcg.transforms.HindsightRelabel`; the buffer runs the sampler and its transforms in the
+        same thread, so concurrent (prefetching) samples never mix up their goals.
+        """
+        pending = getattr(self._local, "pending", None)
+        self._local.pending = None
+        if pending is None:
+            raise RuntimeError(
+                "HindsightRelabel found no hindsight goals: it must be a transform of the replay buffer whose "
+                "sampler is this HindsightSampler, and run once per sample."
+            )
+        if len(pending[0]) != batch_size:
+            raise RuntimeError(
+                f"HindsightRelabel got a batch of {batch_size} rows but the sampler drew {len(pending[0])}: it must "
+                "be the buffer's first transform."
+            )
+        return pending
+
+    def trajectory_of(self, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The ``(trajectory id, step)`` the sampler holds for storage rows (processed writes only; id -1: none)."""
+        rows = torch.as_tensor(rows, dtype=torch.long)
+        slots = self._row_slot[rows]
+        ids = torch.tensor([self._id_of_slot.get(int(s), -1) for s in slots.tolist()], dtype=torch.long)
+        return ids.reshape(rows.shape), self._row_step[rows]
+
+    # -- state ------------------------------------------------------------------------------------------------
+    def _empty(self) -> None:
+        self._reset_bookkeeping()
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "strategy": self.strategy,
+            "relabel_ratio": self.relabel_ratio,
+            "pending": [p.clone() for p in self._pending],
+            "row_slot": self._row_slot.clone(),
+            "row_step": self._row_step.clone(),
+            "slot_count": self._slot_count.clone(),
+            "slot_first": self._slot_first.clone(),
+            "table": self._table.clone(),
+            "slot_of": dict(self._slot_of),
+            "id_of_slot": dict(self._id_of_slot),
+            "free_slots": list(self._free_slots),
+            "next_synthetic_id": self._next_synthetic_id,
+            "open_synthetic": self._open_synthetic,
+        }
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self.strategy = state_dict["strategy"]
+        self.relabel_ratio = state_dict["relabel_ratio"]
+        self._pending = [p.clone() for p in state_dict["pending"]]
+        self._row_slot = state_dict["row_slot"].clone()
+        self._row_step = state_dict["row_step"].clone()
+        self._slot_count = state_dict["slot_count"].clone()
+        self._slot_first = state_dict["slot_first"].clone()
+        self._table = state_dict["table"].clone()
+        self._slot_of = {int(k): int(v) for k, v in state_dict["slot_of"].items()}
+        self._id_of_slot = {int(k): int(v) for k, v in state_dict["id_of_slot"].items()}
+        self._free_slots = [int(s) for s in state_dict["free_slots"]]
+        self._next_synthetic_id = int(state_dict["next_synthetic_id"])
+        self._open_synthetic = bool(state_dict["open_synthetic"])
+
+    def dumps(self, path: str | Path) -> None:
+        path = Path(path)
+        path.mkdir(parents=True, exist_ok=True)
+        torch.save(self.state_dict(), path / "hindsight_sampler.pt")
+
+    def loads(self, path: str | Path) -> None:
+        self.load_state_dict(torch.load(Path(path) / "hindsight_sampler.pt", weights_only=False))
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = super().__getstate__()
+        state.pop("_local", None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._local = threading.local()
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(strategy={self.strategy!r}, relabel_ratio={self.relabel_ratio})"

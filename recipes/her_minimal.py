@@ -1,0 +1,105 @@
+"""A stock TorchRL loop with dcg's goal layer: DDPG + hindsight relabelling on CrossGrid, in well under a minute.
+
+Collector -> TransformedEnv(CrossGrid, ResetGoal(uniform proposer)) -> TensorDictReplayBuffer(HindsightSampler,
+Compose(HindsightRelabel, CatTensors)) -> DDPGLoss. Nothing here is specific to dcg except the three goal pieces;
+the full Directed HER recipe builds on the same skeleton.
+
+    python recipes/her_minimal.py                # about 20 s on 2 cores
+    python recipes/her_minimal.py --cycles 3     # a smoke run
+"""
+
+import argparse
+import logging
+import time
+
+import torch
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.envs import CatTensors, Compose, TransformedEnv
+from torchrl.modules import MLP, AdditiveGaussianModule, TanhModule, ValueOperator
+from torchrl.objectives import DDPGLoss, SoftUpdate
+
+from dcg.envs import CROSSGRID, CrossGrid
+from dcg.reward import GoalReward
+from dcg.samplers import HindsightSampler, UniformGoalProposer
+from dcg.transforms import HindsightRelabel, ResetGoal
+
+parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+parser.add_argument("--envs", type=int, default=8)
+parser.add_argument("--horizon", type=int, default=150)
+parser.add_argument("--cycles", type=int, default=20, help="collect one batch of episodes, then update")
+parser.add_argument("--updates", type=int, default=40, help="gradient updates per cycle")
+parser.add_argument("--batch", type=int, default=256)
+parser.add_argument("--seed", type=int, default=0)
+args = parser.parse_args()
+logging.basicConfig(level=logging.WARNING)
+torch.manual_seed(args.seed)
+
+# -- env: every episode's goal comes from a proposer, written at (partial) reset by ResetGoal ----------------------
+policy_input = CatTensors(["observation", "desired_goal"], "policy_input", del_keys=False, sort=False)
+env = TransformedEnv(
+    CrossGrid(batch_size=args.envs, horizon=args.horizon, seed=args.seed),
+    Compose(
+        ResetGoal(UniformGoalProposer(-1.0, 1.0, goal_dim=2, feasible=CROSSGRID.is_feasible, seed=args.seed)),
+        policy_input.clone(),
+    ),
+)
+
+# -- actor and critic ----------------------------------------------------------------------------------------------
+actor = TensorDictSequential(
+    TensorDictModule(MLP(out_features=2, num_cells=[64, 64]), in_keys=["policy_input"], out_keys=["param"]),
+    TanhModule(in_keys=["param"], out_keys=["action"], spec=env.action_spec_unbatched),
+)
+critic = ValueOperator(MLP(out_features=1, num_cells=[64, 64]), in_keys=["policy_input", "action"])
+explore = TensorDictSequential(actor, AdditiveGaussianModule(spec=env.action_spec, sigma_init=0.2, sigma_end=0.2))
+with torch.no_grad():
+    actor(env.fake_tensordict()), critic(actor(env.fake_tensordict()))  # initialise lazy layers
+
+loss = DDPGLoss(actor_network=actor, value_network=critic, delay_actor=True, delay_value=True)
+loss.make_value_estimator(gamma=1 - 1 / args.horizon)
+target_update = SoftUpdate(loss, eps=0.95)
+optim_actor = torch.optim.Adam(loss.actor_network_params.parameters(), lr=1e-3)
+optim_critic = torch.optim.Adam(loss.value_network_params.parameters(), lr=1e-3)
+
+# -- buffer: hindsight goals from the same trajectory, relabelled before the observation-goal concatenation --------
+sampler = HindsightSampler(strategy="future", k=4)
+buffer = TensorDictReplayBuffer(
+    storage=LazyTensorStorage(100_000),
+    sampler=sampler,
+    transform=Compose(
+        HindsightRelabel(sampler, GoalReward(0.02)),
+        policy_input.clone(),
+        CatTensors(
+            [("next", "observation"), ("next", "desired_goal")], ("next", "policy_input"), del_keys=False, sort=False
+        ),
+    ),
+    batch_size=args.batch,
+)
+
+collector = Collector(
+    env,
+    explore,
+    frames_per_batch=args.envs * args.horizon,
+    total_frames=args.cycles * args.envs * args.horizon,
+    auto_register_policy_transforms=True,
+)
+start = time.perf_counter()
+for cycle, data in enumerate(collector):
+    buffer.extend(data.exclude("policy_input", ("next", "policy_input")).reshape(-1))
+    for _ in range(args.updates):
+        batch = buffer.sample()
+        losses = loss(batch)
+        optim_actor.zero_grad()
+        optim_critic.zero_grad()
+        (losses["loss_actor"] + losses["loss_value"]).backward()  # the actor loss sees detached critic params
+        optim_actor.step()
+        optim_critic.step()
+        target_update.step()
+    success = data["next", "success"].any(-2).float().mean().item()
+    print(
+        f"cycle {cycle:3d}  episodes reaching their goal {success:6.1%}  critic loss "
+        f"{losses['loss_value'].item():.4f}  relabelled {batch['relabelled'].float().mean().item():.2f}  "
+        f"{time.perf_counter() - start:5.1f} s"
+    )
+collector.shutdown()
