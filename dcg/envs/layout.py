@@ -50,6 +50,7 @@ class Layout:
     low: float = -1.0
     high: float = 1.0
     _walls: torch.Tensor = field(init=False, repr=False, compare=False)
+    _solid: torch.Tensor = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for w in self.walls:
@@ -57,6 +58,13 @@ class Layout:
                 raise ValueError(f"each wall must be (x0, y0, x1, y1) with x0 < x1 and y0 < y1, got {w}.")
         walls = torch.tensor(self.walls, dtype=torch.float32).reshape(-1, 4)
         object.__setattr__(self, "_walls", walls)
+        # Wall faces that lie on (or beyond) a bound are pushed out to infinity for the geometry, so that a point on
+        # the bound cannot slide through the zero-width gap between a wall and the bound it touches.
+        inf = float("inf")
+        solid = walls.clone()
+        solid[:, 0:2] = solid[:, 0:2].masked_fill(solid[:, 0:2] <= self.low, -inf)
+        solid[:, 2:4] = solid[:, 2:4].masked_fill(solid[:, 2:4] >= self.high, inf)
+        object.__setattr__(self, "_solid", solid)
         if not bool(self.is_feasible(torch.tensor([self.start])).all()):
             raise ValueError(f"start {self.start} of layout {self.name!r} is not feasible.")
 
@@ -69,7 +77,7 @@ class Layout:
         """``True`` for the points (``[..., 2]``) inside the bounds and not strictly inside any wall."""
         if points.shape[-1] != 2:
             raise ValueError(f"points must have shape [..., 2], got {tuple(points.shape)}.")
-        w = self.walls_tensor(points.device).to(points.dtype)
+        w = self._solid.to(device=points.device, dtype=points.dtype)
         x, y = points[..., 0:1], points[..., 1:2]
         inside_wall = (x > w[:, 0]) & (x < w[:, 2]) & (y > w[:, 1]) & (y < w[:, 3])
         in_bounds = ((points >= self.low) & (points <= self.high)).all(-1)
@@ -82,7 +90,7 @@ class Layout:
         motion along x when the point lies strictly within its y-range (and along y when strictly within its
         x-range), which is exactly when the point cannot slide past it.
         """
-        w = self.walls_tensor(points.device).to(points.dtype)
+        w = self._solid.to(device=points.device, dtype=points.dtype)
         x, y = points[..., 0:1], points[..., 1:2]
         in_y = (y > w[:, 1]) & (y < w[:, 3])
         in_x = (x > w[:, 0]) & (x < w[:, 2])
@@ -159,7 +167,7 @@ class Layout:
             have += len(cand)
         else:
             raise RuntimeError(f"could not sample {n} feasible points from box {box} of layout {self.name!r}.")
-        return torch.cat(out)[:n].to(device)
+        return torch.cat(out)[:n].to(device) if out else torch.empty(0, 2, device=device)
 
     def area_fraction(self) -> float:
         """The feasible fraction of the square, estimated on a 400 x 400 grid of cell centres."""
