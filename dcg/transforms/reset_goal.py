@@ -1,0 +1,288 @@
+"""The reset-time goal transform: a goal proposer chooses every episode's desired goal."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from tensordict.utils import NestedKey, unravel_key
+from torchrl.data import Categorical, Composite, TensorSpec
+from torchrl.envs import GymWrapper, Transform
+from torchrl.envs.transforms.utils import _get_reset
+
+from dcg.samplers.proposer import GoalProposer
+
+__all__ = ["ResetGoal"]
+
+logger = logging.getLogger(__name__)
+
+RewardFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+class ResetGoal(Transform):
+    """Sets the desired goal of every episode from a :class:`~dcg.samplers.GoalProposer`, at every (partial) reset.
+
+    Modelled on TorchRL's :class:`~torchrl.envs.transforms.TargetReturn`. At each reset the transform asks the
+    proposer for exactly as many goals as envs are being reset (``proposer.propose(k)``; the ``"_reset"`` mask of
+    collectors, :class:`~torchrl.envs.SerialEnv` and :class:`~torchrl.envs.ParallelEnv` selects them) and writes
+    them into the reset output's goal entry; the other envs keep their goal. During steps it copies the step input's
+    goal into the ``"next"`` tensordict, so the goal stays constant within an episode and the transform holds no
+    per-env state (it works on top of batched envs).
+
+    How the base env learns the goal:
+
+    - dcg's grid envs (and any env declaring the goal in its ``state_spec``) read it from the step input, also
+      inside :class:`~torchrl.envs.SerialEnv` / :class:`~torchrl.envs.ParallelEnv`;
+    - a local, non-vectorised :class:`~torchrl.envs.GymEnv` / :class:`~torchrl.envs.GymWrapper` base env gets
+      ``env.unwrapped.goal`` set (as numpy) at reset, so a gymnasium GoalEnv that computes its reward from
+      ``self.goal`` (gymnasium-robotics Hand and Fetch envs) rewards the injected goal;
+    - otherwise (e.g. ``ParallelEnv(GymEnv)``) pass ``reward_fn``: the reward and success are then recomputed from
+      ``("next", achieved_goal_key)`` and the goal at every step, which is right whatever the worker envs think.
+
+    Place the transform on top of a batched env, not inside its workers: a proposer copied into worker processes
+    would neither share its RNG nor see :meth:`~dcg.samplers.GoalProposer.observe`.
+
+    Args:
+        proposer (GoalProposer): chooses the goals; ``propose(k)`` must return a finite ``[k, *goal_shape]``
+            tensor, ``goal_shape`` being the goal spec's shape without the env's batch dimensions.
+
+    Keyword Args:
+        goal_key (NestedKey): the goal entry, in the parent's observation spec. Default ``"desired_goal"``.
+        achieved_goal_key (NestedKey): the achieved-goal entry read by ``reward_fn``. Default ``"achieved_goal"``.
+        success_key (NestedKey): the success entry written when ``reward_fn`` is given (added to the observation spec,
+            as a bool ``[*batch, 1]``, if the env has none). Default ``"success"``.
+        reward_key (NestedKey): the reward entry written when ``reward_fn`` is given. Default ``"reward"``.
+        reward_fn (callable, optional): a :class:`dcg.reward.GoalReward` or any ``reward_fn(achieved, desired) ->
+            reward [..., 1]``. Success is ``reward_fn.success(achieved, desired)`` when it has that method, else
+            ``reward >= 0`` (the sparse ``0`` on success / ``-1`` otherwise convention). Default ``None``: the env's
+            own reward and success are kept; note that the *reset* output's success entry is then the env's, computed
+            for the goal it sampled itself (step outputs are right for envs that read the goal). Pass the env's own
+            reward (e.g. ``ResetGoal(proposer, reward_fn=CrossGrid().reward_fn)``) to have it right as well.
+
+    Examples:
+        >>> import torch
+        >>> from torchrl.envs import TransformedEnv
+        >>> from dcg.envs import CrossGrid
+        >>> from dcg.samplers import UniformGoalProposer
+        >>> from dcg.transforms import ResetGoal
+        >>> env = TransformedEnv(CrossGrid(batch_size=4), ResetGoal(UniformGoalProposer(-1, 1, goal_dim=2, seed=0)))
+        >>> rollout = env.rollout(5)
+        >>> rollout.shape
+        torch.Size([4, 5])
+        >>> bool((rollout["desired_goal"] == rollout["desired_goal"][:, :1]).all())  # constant within an episode
+        True
+        >>> td = env.reset()
+        >>> goals = td["desired_goal"].clone()
+        >>> td["_reset"] = torch.tensor([[True], [False], [False], [True]])
+        >>> td = env.reset(td)  # a partial reset: new goals for envs 0 and 3 only
+        >>> (td["desired_goal"] != goals).all(-1).tolist()
+        [True, False, False, True]
+    """
+
+    def __init__(
+        self,
+        proposer: GoalProposer,
+        *,
+        goal_key: NestedKey = "desired_goal",
+        achieved_goal_key: NestedKey = "achieved_goal",
+        success_key: NestedKey = "success",
+        reward_key: NestedKey = "reward",
+        reward_fn: RewardFn | None = None,
+    ) -> None:
+        if not callable(getattr(proposer, "propose", None)):
+            raise TypeError(f"proposer must be a GoalProposer (with a propose(n) method), got {proposer!r}.")
+        if reward_fn is not None and not callable(reward_fn):
+            raise TypeError(f"reward_fn must be a callable (achieved, desired) -> reward, got {reward_fn!r}.")
+        super().__init__()
+        self.proposer = proposer
+        self.goal_key = unravel_key(goal_key)
+        self.achieved_goal_key = unravel_key(achieved_goal_key)
+        self.success_key = unravel_key(success_key)
+        self.reward_key = unravel_key(reward_key)
+        self.reward_fn = reward_fn
+
+    # -- helpers --------------------------------------------------------------------------------------------------
+    @property
+    def reset_key(self) -> NestedKey:
+        """The partial-reset key of the parent env (``"_reset"`` without a parent)."""
+        parent = self.parent
+        if parent is None:
+            return "_reset"
+        reset_keys = parent.reset_keys
+        if len(reset_keys) == 1:
+            return reset_keys[0]
+        if "_reset" in reset_keys:
+            return "_reset"
+        raise RuntimeError(f"{type(self).__name__}: cannot choose among the reset keys {reset_keys} of {parent}.")
+
+    def _goal_shape(self, tensordict: TensorDictBase, goal: torch.Tensor | None) -> tuple[int, ...]:
+        parent = self.parent
+        if parent is not None and self.goal_key in parent.full_observation_spec.keys(True, True):
+            spec = parent.full_observation_spec[self.goal_key]
+            return tuple(spec.shape[parent.batch_dims :])
+        if goal is not None:
+            return tuple(goal.shape[tensordict.batch_dims :])
+        return (int(self.proposer.goal_dim),)
+
+    def _proposals(self, k: int, goal_shape: tuple[int, ...], like: torch.Tensor) -> torch.Tensor:
+        goals = self.proposer.propose(k)
+        if not isinstance(goals, torch.Tensor):
+            raise TypeError(f"{self.proposer!r}.propose({k}) must return a torch.Tensor, got {type(goals).__name__}.")
+        if tuple(goals.shape) != (k, *goal_shape):
+            raise ValueError(
+                f"{self.proposer!r}.propose({k}) returned shape {tuple(goals.shape)}, but the goal spec of "
+                f"{self.goal_key!r} needs ({k}, {', '.join(map(str, goal_shape))})."
+            )
+        if goals.dtype == torch.bool or (goals.dtype.is_floating_point and not bool(torch.isfinite(goals).all())):
+            raise ValueError(f"{self.proposer!r}.propose({k}) returned non-finite or boolean goals: {goals}.")
+        return goals.to(device=like.device, dtype=like.dtype)
+
+    def _success(self, achieved: torch.Tensor, goal: torch.Tensor, reward: torch.Tensor | None = None) -> torch.Tensor:
+        success_fn = getattr(self.reward_fn, "success", None)
+        if callable(success_fn):
+            return success_fn(achieved, goal).reshape(goal.shape[:-1])
+        if reward is None:
+            reward = self.reward_fn(achieved, goal)
+        return (reward >= 0).reshape(goal.shape[:-1])
+
+    @staticmethod
+    def _like(value: torch.Tensor, reference: torch.Tensor | None, shape: tuple[int, ...]) -> torch.Tensor:
+        if reference is not None:
+            return value.reshape(reference.shape).to(device=reference.device, dtype=reference.dtype)
+        return value.reshape(shape)
+
+    def _local_gym_env(self) -> Any | None:
+        parent = self.parent
+        if parent is None:
+            return None
+        base_env = parent.base_env
+        if isinstance(base_env, GymWrapper) and base_env.batch_size == torch.Size([]):
+            return base_env._env.unwrapped
+        return None
+
+    def _tell_gym_env(self, goal: torch.Tensor) -> None:
+        unwrapped = self._local_gym_env()
+        if unwrapped is None:
+            return
+        value = goal.detach().cpu().numpy()
+        current = getattr(unwrapped, "goal", None)
+        if current is not None:
+            current = np.asarray(current)
+            value = value.astype(current.dtype, copy=False).reshape(current.shape)
+        unwrapped.goal = value.copy()
+
+    # -- reset ----------------------------------------------------------------------------------------------------
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        batch_size = tensordict_reset.batch_size
+        mask = _get_reset(self.reset_key, tensordict).reshape(batch_size).to(tensordict_reset.device)
+        k = int(mask.sum())
+        if k == 0:
+            return tensordict_reset
+        # the goal of the envs not reset: the reset input's when it carries one, else the env's
+        goal = tensordict.get(self.goal_key, None)
+        if goal is None or goal.shape[: len(batch_size)] != batch_size:
+            goal = tensordict_reset.get(self.goal_key, None)
+        goal_shape = self._goal_shape(tensordict_reset, goal)
+        if goal is None:
+            spec = self.parent.full_observation_spec[self.goal_key] if self.parent is not None else None
+            dtype = spec.dtype if spec is not None else torch.get_default_dtype()
+            goal = torch.zeros(*batch_size, *goal_shape, dtype=dtype, device=tensordict_reset.device)
+        flat_mask = mask.reshape(-1)
+        flat_goal = goal.reshape(-1, *goal_shape).clone()
+        flat_goal[flat_mask] = self._proposals(k, goal_shape, flat_goal)
+        goal = flat_goal.reshape(*batch_size, *goal_shape)
+        tensordict_reset.set(self.goal_key, goal)
+        logger.debug("%s: %d of %d envs reset, new goals proposed.", type(self).__name__, k, flat_mask.numel())
+
+        if self.reward_fn is not None:
+            achieved = tensordict_reset.get(self.achieved_goal_key, None)
+            if achieved is not None:
+                old = tensordict_reset.get(self.success_key, None)
+                success = self._like(self._success(achieved, goal), old, (*batch_size, 1))
+                if old is not None:
+                    success = torch.where(
+                        mask.reshape(*batch_size, *([1] * (old.ndim - len(batch_size)))), success, old
+                    )
+                tensordict_reset.set(self.success_key, success)
+        self._tell_gym_env(goal)
+        return tensordict_reset
+
+    def _reset_on_native_autoreset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        return self._reset(tensordict, tensordict_reset)
+
+    # -- step -----------------------------------------------------------------------------------------------------
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        goal = tensordict.get(self.goal_key, None)
+        if goal is None:
+            if self.missing_tolerance:
+                return next_tensordict
+            raise KeyError(
+                f"{type(self).__name__}: the step input has no {self.goal_key!r} entry; step with the tensordict "
+                "returned by reset() (or step_mdp of the previous step)."
+            )
+        goal = goal.clone()
+        next_tensordict.set(self.goal_key, goal)
+        if self.reward_fn is not None:
+            achieved = next_tensordict.get(self.achieved_goal_key, None)
+            if achieved is None:
+                raise KeyError(f"{type(self).__name__}: reward_fn needs ('next', {self.achieved_goal_key!r}).")
+            shape = (*next_tensordict.batch_size, 1)
+            raw = self.reward_fn(achieved, goal)
+            next_tensordict.set(self.reward_key, self._like(raw, next_tensordict.get(self.reward_key, None), shape))
+            success = self._success(achieved, goal, raw)
+            next_tensordict.set(
+                self.success_key, self._like(success, next_tensordict.get(self.success_key, None), shape)
+            )
+        return next_tensordict
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Outside an env (a replay buffer, a module) the transform passes data through unchanged."""
+        return tensordict
+
+    # -- specs ----------------------------------------------------------------------------------------------------
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        if self.goal_key not in observation_spec.keys(True, True):
+            raise KeyError(
+                f"{type(self).__name__}: the goal key {self.goal_key!r} is not in the observation spec of the env "
+                f"(keys: {list(observation_spec.keys(True, True))})."
+            )
+        if self.reward_fn is not None and self.success_key not in observation_spec.keys(True, True):
+            observation_spec[self.success_key] = Categorical(
+                2, shape=(*observation_spec.shape, 1), dtype=torch.bool, device=observation_spec.device
+            )
+        return observation_spec
+
+    def transform_input_spec(self, input_spec: TensorSpec) -> TensorSpec:
+        # the goal is an input of step (it is carried from the step input), so declare it as state if the env does not
+        state_spec = input_spec["full_state_spec"] if "full_state_spec" in input_spec.keys() else None
+        if state_spec is None:
+            state_spec = Composite(shape=input_spec.shape, device=input_spec.device)
+        if self.goal_key not in state_spec.keys(True, True) and self.parent is not None:
+            observation_spec = self.parent.full_observation_spec
+            if self.goal_key in observation_spec.keys(True, True):
+                state_spec[self.goal_key] = observation_spec[self.goal_key].clone()
+                input_spec["full_state_spec"] = state_spec
+        return input_spec
+
+    # -- checkpointing --------------------------------------------------------------------------------------------
+    def get_extra_state(self) -> dict[str, Any]:
+        """The proposer's :meth:`~dcg.samplers.GoalProposer.state_dict`, saved with the env's ``state_dict``."""
+        state_dict = getattr(self.proposer, "state_dict", None)
+        return {"proposer": state_dict() if callable(state_dict) else None}
+
+    def set_extra_state(self, state: dict[str, Any]) -> None:
+        proposer_state = state.get("proposer") if isinstance(state, dict) else None
+        if proposer_state is not None and callable(getattr(self.proposer, "load_state_dict", None)):
+            self.proposer.load_state_dict(proposer_state)
+
+    def __repr__(self) -> str:
+        return (
+            f"{type(self).__name__}(proposer={self.proposer!r}, goal_key={self.goal_key!r}, "
+            f"reward_fn={self.reward_fn!r})"
+        )
