@@ -1,6 +1,6 @@
 """dcg's goal-conditioned environments."""
 
-from dcg.envs.grid import CrossGrid, GridEnv, MazeGrid, grid_observation, point_mass_step
+from dcg.envs.grid import CrossGrid, GridEnv, MazeGrid, grid_observation, make_grid_env, point_mass_step
 from dcg.envs.layout import CROSSGRID, LAYOUTS, MAZEGRID, Layout, get_layout
 
 __all__ = [
@@ -12,6 +12,7 @@ __all__ = [
     "Layout",
     "MazeGrid",
     "get_layout",
+    "make_grid_env",
     "grid_observation",
     "point_mass_step",
 ]

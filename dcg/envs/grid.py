@@ -12,7 +12,7 @@ from torchrl.envs import EnvBase
 from dcg.envs.layout import CROSSGRID, MAZEGRID, Layout, get_layout
 from dcg.reward import GoalReward
 
-__all__ = ["GridEnv", "CrossGrid", "MazeGrid", "point_mass_step", "grid_observation"]
+__all__ = ["GridEnv", "CrossGrid", "MazeGrid", "make_grid_env", "point_mass_step", "grid_observation"]
 
 
 def point_mass_step(
@@ -281,3 +281,25 @@ class MazeGrid(GridEnv):
         if max_acceleration is None:
             max_acceleration = max_speed / 5
         super().__init__(MAZEGRID, max_speed=max_speed, max_acceleration=max_acceleration, **kwargs)
+
+
+def make_grid_env(layout: Layout | str, **kwargs) -> GridEnv:
+    """The grid env of a layout with its defaults: :class:`CrossGrid`, :class:`MazeGrid` or a plain :class:`GridEnv`.
+
+    Args:
+        layout (Layout or str): ``"crossgrid"``, ``"mazegrid"`` or any :class:`~dcg.envs.layout.Layout`.
+
+    Keyword Args:
+        **kwargs: the keyword arguments of :class:`GridEnv` (``batch_size``, ``seed``, ``max_speed``, ...).
+
+    Examples:
+        >>> from dcg.envs import make_grid_env
+        >>> type(make_grid_env("mazegrid", batch_size=2)).__name__
+        'MazeGrid'
+    """
+    layout = get_layout(layout)
+    if layout is CROSSGRID:
+        return CrossGrid(**kwargs)
+    if layout is MAZEGRID:
+        return MazeGrid(**kwargs)
+    return GridEnv(layout, **kwargs)
