@@ -17,7 +17,7 @@ from matplotlib.patches import Rectangle
 
 from dcg.envs.layout import LAYOUTS, Layout, get_layout
 
-__all__ = ["draw_layout", "save_layout_png"]
+__all__ = ["draw_layout", "save_layout_png", "mean_ci", "steps_to_threshold", "plot_curves", "plot_goal_snapshots"]
 
 logger = logging.getLogger(__name__)
 
@@ -97,6 +97,142 @@ def save_layout_png(layout: Layout | str, path: str | Path, *, dpi: int = 120, *
     fig.savefig(path, dpi=dpi)
     logger.info("wrote %s", path)
     return path
+
+
+# two-sided 95% Student t quantiles for 1..30 degrees of freedom (then the normal 1.96)
+_T95 = (
+    12.706,
+    4.303,
+    3.182,
+    2.776,
+    2.571,
+    2.447,
+    2.365,
+    2.306,
+    2.262,
+    2.228,
+    2.201,
+    2.179,
+    2.160,
+    2.145,
+    2.131,
+    2.120,
+    2.110,
+    2.101,
+    2.093,
+    2.086,
+    2.080,
+    2.074,
+    2.069,
+    2.064,
+    2.060,
+    2.056,
+    2.052,
+    2.048,
+    2.045,
+    2.042,
+)
+
+
+def mean_ci(values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean over the first dimension (seeds) and the half-width of its 95% Student-t confidence interval.
+
+    NaN entries (e.g. a seed that never reached a threshold) are left out; with fewer than two values the half-width
+    is NaN.
+
+    Examples:
+        >>> import torch
+        >>> from dcg.plotting import mean_ci
+        >>> m, h = mean_ci(torch.tensor([1.0, 2.0, 3.0]))
+        >>> round(float(m), 3), round(float(h), 3)
+        (2.0, 2.484)
+    """
+    values = torch.as_tensor(values, dtype=torch.float64)
+    ok = ~torch.isnan(values)
+    n = ok.sum(0)
+    mean = torch.where(ok, values, 0.0).sum(0) / n
+    var = torch.where(ok, (values - mean).pow(2), 0.0).sum(0) / (n - 1).clamp_min(1)
+    t = torch.tensor(
+        [_T95[min(int(k) - 1, 30) - 1] if k >= 2 else float("nan") for k in n.reshape(-1).tolist()], dtype=torch.float64
+    ).reshape(n.shape)
+    return mean, t * (var / n).sqrt()
+
+
+def steps_to_threshold(x: torch.Tensor, y: torch.Tensor, threshold: float) -> float:
+    """The first ``x`` at which ``y >= threshold``, or NaN if never.
+
+    Examples:
+        >>> import torch
+        >>> from dcg.plotting import steps_to_threshold
+        >>> steps_to_threshold(torch.tensor([10, 20, 30]), torch.tensor([0.1, 0.6, 0.9]), 0.5)
+        20.0
+    """
+    hit = (torch.as_tensor(y) >= threshold).nonzero()
+    return float(torch.as_tensor(x)[hit[0, 0]]) if len(hit) else float("nan")
+
+
+def plot_curves(
+    curves: dict[str, tuple[torch.Tensor, torch.Tensor]],
+    ax: Axes,
+    *,
+    xlabel: str = "env steps",
+    ylabel: str = "coverage",
+    title: str | None = None,
+) -> Axes:
+    """Mean and 95% confidence band per method: ``curves[name] = (x [T], y [seeds, T])``.
+
+    Examples:
+        >>> import torch
+        >>> from matplotlib.figure import Figure
+        >>> from dcg.plotting import plot_curves
+        >>> ax = plot_curves({"a": (torch.arange(3), torch.rand(4, 3))}, Figure().subplots())
+        >>> len(ax.lines)
+        1
+    """
+    for name, (x, y) in curves.items():
+        y = torch.as_tensor(y, dtype=torch.float64)
+        mean, half = mean_ci(y)
+        line = ax.plot(x, mean, label=f"{name} (n={len(y)})")[0]
+        if len(y) > 1:
+            ax.fill_between(x, (mean - half).clamp(0, 1), (mean + half).clamp(0, 1), color=line.get_color(), alpha=0.2)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def plot_goal_snapshots(
+    layout: Layout | str, goals: Sequence[torch.Tensor], cycles: Sequence[int], *, labels: Sequence[str] | None = None
+) -> Figure:
+    """One layout panel per chosen cycle with the goals of that cycle (the thesis's Figures 4.2, 4.3 and 4.9).
+
+    Args:
+        layout (Layout or str): the map.
+        goals (sequence of Tensor): ``goals[c]`` is the ``[n, 2]`` goals used in cycle ``c``.
+        cycles (sequence of int): the cycles to draw.
+
+    Keyword Args:
+        labels (sequence of str, optional): panel titles; default ``"cycle c"``.
+
+    Returns:
+        the figure.
+    """
+    cols = min(len(cycles), 5)
+    rows = (len(cycles) + cols - 1) // cols
+    fig = Figure(figsize=(3 * cols, 3 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False).reshape(-1)
+    for i, ax in enumerate(axes):
+        if i >= len(cycles):
+            ax.set_axis_off()
+            continue
+        c = cycles[i]
+        draw_layout(layout, ax, points=goals[c], title=labels[i] if labels else f"cycle {c + 1}")
+    fig.tight_layout()
+    return fig
 
 
 def main(argv: Sequence[str] | None = None) -> None:

@@ -1,0 +1,347 @@
+"""Directed HER (thesis section 3.4, Algorithm 4): initial goals chosen among achieved goals by a target discriminator.
+
+After every collection iteration, each trajectory contributes its *best* achieved goal, the one the target
+discriminator rates highest; these goals form the goal set of the next iteration. Episodes then start with a target
+goal with probability ``eps`` and otherwise with a goal of the set, drawn uniformly (Directed HER) or with
+probability proportional to its rating (Directed HER Prio, eq. 3.1).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import Any
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.utils import NestedKey, unravel_key
+
+from dcg.modules.discriminator import TargetDiscriminator
+from dcg.samplers.fixed import check_goals
+from dcg.samplers.proposer import GoalProposer, check_count
+
+__all__ = ["DirectedHERProposer", "best_per_trajectory"]
+
+logger = logging.getLogger(__name__)
+
+
+def best_per_trajectory(scores: torch.Tensor, traj_ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """For every trajectory, the row with the highest score (the first such row on ties); vectorised.
+
+    Args:
+        scores (tensor [N]): a finite score per row.
+        traj_ids (tensor [N]): an integer trajectory id per row; rows of a trajectory need not be contiguous.
+
+    Returns:
+        ``(ids, rows)``: the distinct trajectory ids ``[G]`` in increasing order and, for each, the index ``[G]`` of
+        its best row.
+
+    Examples:
+        >>> import torch
+        >>> from dcg.samplers import best_per_trajectory
+        >>> scores = torch.tensor([0.1, 0.7, 0.3, 0.9, 0.2])
+        >>> traj_ids = torch.tensor([4, 4, 2, 2, 4])
+        >>> ids, rows = best_per_trajectory(scores, traj_ids)
+        >>> ids.tolist(), rows.tolist()
+        ([2, 4], [3, 1])
+    """
+    if scores.ndim != 1 or traj_ids.shape != scores.shape:
+        raise ValueError(
+            f"scores and traj_ids must be 1-D of the same length, got {tuple(scores.shape)} and "
+            f"{tuple(traj_ids.shape)}."
+        )
+    ids, inverse = torch.unique(traj_ids, return_inverse=True)
+    n, g = scores.shape[0], ids.shape[0]
+    best = torch.full((g,), -math.inf, dtype=scores.dtype, device=scores.device)
+    best = best.scatter_reduce(0, inverse, scores, reduce="amax")
+    is_best = scores == best[inverse]
+    rows = torch.arange(n, device=scores.device)
+    first = torch.full((g,), n, dtype=torch.long, device=scores.device)
+    first = first.scatter_reduce(0, inverse[is_best], rows[is_best], reduce="amin")
+    return ids, first
+
+
+class DirectedHERProposer(GoalProposer):
+    """Directed HER's initial goals: the best-rated achieved goal of each trajectory of the last iteration.
+
+    :meth:`observe` (call it with each collected batch, before training on it) does lines 8-13 of Algorithm 4:
+
+    1. if ``train_discriminator``, fit the discriminator (:meth:`TargetDiscriminator.fit
+       <dcg.modules.TargetDiscriminator.fit>`, ``discriminator_steps`` steps) on the targets (label 1) against all
+       achieved goals of the batch (label 0);
+    2. rate every achieved goal with the discriminator and keep, per trajectory (grouped by ``traj_key``), the
+       best-rated one;
+    3. these goals **replace** the goal set ("the goals of the previous iteration"), and their ratings are stored.
+
+    The order differs from Algorithm 4, which rates with the discriminator of the previous iteration and trains it
+    afterwards: here the goals are rated by the discriminator that has just seen them as negatives, so the rating
+    reflects the latest frontier of the policy. Pass ``train_discriminator=False`` to train the discriminator
+    elsewhere (then the order is yours).
+
+    :meth:`propose` draws every goal independently: with probability ``eps`` a uniform target, otherwise a goal of
+    the set, uniformly (``prio=False``) or with probability ``D(g) / sum_g' D(g')`` (``prio=True``, eq. 3.1). Prio
+    uses the ratings **stored at observe time** (no re-rating at propose time: proposals stay cheap, reproducible
+    from the proposer's state alone, and consistent with the discriminator that chose the set). Before the first
+    :meth:`observe` (empty goal set) all goals are targets, as in line 2 of Algorithm 4.
+
+    Trajectories are told apart by ``traj_key`` (TorchRL collectors write ``("collector", "traj_ids")``); batches
+    without it (e.g. an :meth:`~torchrl.envs.EnvBase.rollout` of shape ``[n_envs, T]``) are split into trajectories
+    at the ``("next", "done")`` flags along the last batch dimension. When the batch has a ``("collector", "mask")``
+    (collectors with ``split_trajs=True``), padded rows are ignored.
+
+    Args:
+        discriminator (TargetDiscriminator): rates goals (``rate(goals [N, goal_dim]) -> [N]`` in ``(0, 1)``) and,
+            when ``train_discriminator``, learns (``fit(targets, negatives, steps=..., batch_size=...,
+            generator=...)``). Any object with these methods works.
+        targets (tensor [m, goal_dim]): the target goals, ``m >= 1``, finite.
+
+    Keyword Args:
+        eps (float): the probability of a target goal, in ``[0, 1]``. Default ``0.2``.
+        prio (bool): sample the goal set proportionally to the ratings (Directed HER Prio). Default ``False``.
+        train_discriminator (bool): fit the discriminator in :meth:`observe`. Default ``True``.
+        discriminator_steps (int): optimizer steps per :meth:`observe`, ``>= 1``. Default ``100``.
+        discriminator_batch_size (int): the discriminator's minibatch size, ``>= 2``. Default ``128``.
+        achieved_goal_key (NestedKey): the achieved goals in observed batches. Default ``("next", "achieved_goal")``.
+        traj_key (NestedKey): the trajectory ids in observed batches. Default ``("collector", "traj_ids")``.
+        done_key (NestedKey): the done flags used when ``traj_key`` is absent. Default ``("next", "done")``.
+        seed (int, optional): seeds the proposer's generator (goal draws and the discriminator's minibatches).
+        device (torch.device or str, optional): where goals are returned. Default CPU.
+
+    Attributes:
+        last_fit (dict or None): the statistics of the latest discriminator fit (see ``fit``).
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from dcg.modules import TargetDiscriminator
+        >>> from dcg.samplers import DirectedHERProposer
+        >>> _ = torch.manual_seed(0)
+        >>> targets = torch.tensor([[0.95, 0.0], [0.9, 0.1]])
+        >>> proposer = DirectedHERProposer(TargetDiscriminator(2), targets, eps=0.2, seed=0)
+        >>> bool((proposer.propose(4)[:, None] == targets).all(-1).any(-1).all())  # targets before any observe
+        True
+        >>> x = torch.linspace(0, 0.8, 10)
+        >>> achieved = torch.stack([torch.stack([x, torch.zeros(10)], -1), torch.stack([-x, torch.zeros(10)], -1)])
+        >>> traj_ids = torch.tensor([[0], [1]]).expand(2, 10)
+        >>> batch = TensorDict(
+        ...     {("next", "achieved_goal"): achieved, ("collector", "traj_ids"): traj_ids}, batch_size=[2, 10]
+        ... )
+        >>> proposer.observe(batch)  # trains the discriminator, then keeps the best goal of each trajectory
+        >>> proposer.last_goal_set.shape
+        torch.Size([2, 2])
+        >>> proposer.last_goal_set[0].tolist()  # the first trajectory's goal closest to the targets
+        [0.800000011920929, 0.0]
+    """
+
+    def __init__(
+        self,
+        discriminator: TargetDiscriminator,
+        targets: torch.Tensor,
+        *,
+        eps: float = 0.2,
+        prio: bool = False,
+        train_discriminator: bool = True,
+        discriminator_steps: int = 100,
+        discriminator_batch_size: int = 128,
+        achieved_goal_key: NestedKey = ("next", "achieved_goal"),
+        traj_key: NestedKey = ("collector", "traj_ids"),
+        done_key: NestedKey = ("next", "done"),
+        seed: int | None = None,
+        device: torch.device | str | None = None,
+    ) -> None:
+        targets = check_goals(targets, "targets")
+        if not callable(getattr(discriminator, "rate", None)):
+            raise TypeError(
+                f"discriminator must have a rate(goals) method (a TargetDiscriminator), got {discriminator!r}."
+            )
+        if train_discriminator and not callable(getattr(discriminator, "fit", None)):
+            raise TypeError(
+                f"discriminator must have a fit(...) method when train_discriminator, got {discriminator!r}."
+            )
+        d_dim = getattr(discriminator, "goal_dim", None)
+        if d_dim is not None and d_dim != targets.shape[1]:
+            raise ValueError(
+                f"goal_dim mismatch: targets have goal_dim {targets.shape[1]}, the discriminator has goal_dim {d_dim}."
+            )
+        if isinstance(eps, bool) or not isinstance(eps, (int, float)) or not 0.0 <= eps <= 1.0:
+            raise ValueError(f"eps must be a number in [0, 1], got {eps!r}.")
+        discriminator_steps = check_count(discriminator_steps, "discriminator_steps")
+        if discriminator_steps < 1:
+            raise ValueError(f"discriminator_steps must be an int >= 1, got {discriminator_steps}.")
+        discriminator_batch_size = check_count(discriminator_batch_size, "discriminator_batch_size")
+        if discriminator_batch_size < 2:
+            raise ValueError(f"discriminator_batch_size must be an int >= 2, got {discriminator_batch_size}.")
+        super().__init__(int(targets.shape[1]), seed=seed, device=device)
+        self.discriminator = discriminator
+        self.targets = targets.cpu().clone()
+        self.eps = float(eps)
+        self.prio = bool(prio)
+        self.train_discriminator = bool(train_discriminator)
+        self.discriminator_steps = discriminator_steps
+        self.discriminator_batch_size = discriminator_batch_size
+        self.achieved_goal_key = unravel_key(achieved_goal_key)
+        self.traj_key = unravel_key(traj_key)
+        self.done_key = unravel_key(done_key)
+        self._goal_set = torch.empty(0, self.goal_dim)
+        self._ratings = torch.empty(0)
+        self.last_fit: dict[str, float] | None = None
+
+    # -- the goal set ---------------------------------------------------------------------------------------------
+    @property
+    def num_targets(self) -> int:
+        """The number of target goals."""
+        return int(self.targets.shape[0])
+
+    @property
+    def last_goal_set(self) -> torch.Tensor:
+        """A copy of the current goal set ``[G, goal_dim]`` (CPU; ``G = 0`` before the first observe), for plots."""
+        return self._goal_set.clone()
+
+    @property
+    def last_ratings(self) -> torch.Tensor:
+        """A copy of the goal set's ratings ``[G]``, as given by the discriminator at observe time."""
+        return self._ratings.clone()
+
+    # -- observing ------------------------------------------------------------------------------------------------
+    def _trajectory_ids(self, batch: TensorDictBase, n: int) -> torch.Tensor:
+        ids = batch.get(self.traj_key, None)
+        if ids is not None:
+            if ids.numel() != n:
+                raise ValueError(
+                    f"batch[{self.traj_key!r}] must hold one trajectory id per row ({n}), got shape {tuple(ids.shape)}."
+                )
+            return ids.reshape(-1).cpu().long()
+        done = batch.get(self.done_key, None)
+        if done is None or batch.batch_dims == 0:
+            raise KeyError(
+                f"{type(self).__name__}.observe: the batch has neither trajectory ids {self.traj_key!r} nor done "
+                f"flags {self.done_key!r} (with a time dimension) to group achieved goals by trajectory."
+            )
+        done = done.reshape(*batch.batch_size).cpu().long()
+        steps = done.shape[-1]
+        segment = done.cumsum(-1) - done  # a trajectory ends at its done row
+        row = torch.arange(done.numel() // max(steps, 1)).reshape(*done.shape[:-1], 1)
+        return (row * (steps + 1) + segment).reshape(-1)
+
+    def observe(self, batch: TensorDictBase) -> None:
+        """Fit the discriminator (if ``train_discriminator``) and replace the goal set by each trajectory's best goal.
+
+        Args:
+            batch (TensorDictBase): a collector's batch, ``[n_envs, T]`` or flat ``[N]``, with ``achieved_goal_key``
+                and ``traj_key`` (or ``done_key``). An empty batch leaves everything unchanged.
+
+        Raises:
+            KeyError: if a needed entry is missing.
+            ValueError: if the achieved goals are mis-shaped or not finite.
+            RuntimeError: if the discriminator returns ratings of the wrong shape or non-finite ones.
+        """
+        if not isinstance(batch, TensorDictBase):
+            raise TypeError(f"batch must be a TensorDictBase, got {type(batch).__name__}.")
+        goals = batch.get(self.achieved_goal_key, None)
+        if goals is None:
+            raise KeyError(f"{type(self).__name__}.observe: the batch has no {self.achieved_goal_key!r} entry.")
+        goals = check_goals(
+            goals, f"batch[{self.achieved_goal_key!r}]", goal_dim=self.goal_dim, allow_empty=True, leading=True
+        )
+        goals = goals.reshape(-1, self.goal_dim).cpu()
+        n = goals.shape[0]
+        if n == 0:
+            logger.debug("%s.observe: empty batch, goal set unchanged.", type(self).__name__)
+            return
+        traj_ids = self._trajectory_ids(batch, n)
+        mask = batch.get(("collector", "mask"), None)
+        if mask is not None and mask.numel() == n:
+            keep = mask.reshape(-1).cpu().bool()
+            goals, traj_ids = goals[keep], traj_ids[keep]
+            if goals.shape[0] == 0:
+                return
+        if self.train_discriminator:
+            self.last_fit = self.discriminator.fit(
+                self.targets,
+                goals,
+                steps=self.discriminator_steps,
+                batch_size=self.discriminator_batch_size,
+                generator=self.generator,
+            )
+        ratings = self.discriminator.rate(goals)
+        if not isinstance(ratings, torch.Tensor) or ratings.shape != (goals.shape[0],):
+            got = tuple(ratings.shape) if isinstance(ratings, torch.Tensor) else type(ratings).__name__
+            raise RuntimeError(f"discriminator.rate(goals [{goals.shape[0]}, {self.goal_dim}]) returned {got}.")
+        ratings = ratings.detach().cpu().float()
+        if not bool(torch.isfinite(ratings).all()):
+            raise RuntimeError("discriminator.rate returned NaN or infinite ratings.")
+        _, rows = best_per_trajectory(ratings, traj_ids)
+        self._goal_set = goals[rows].clone()
+        self._ratings = ratings[rows].clone()
+        logger.debug(
+            "%s.observe: %d achieved goals, %d trajectories, mean rating %.3f.",
+            type(self).__name__,
+            goals.shape[0],
+            rows.shape[0],
+            float(self._ratings.mean()),
+        )
+
+    # -- proposing ------------------------------------------------------------------------------------------------
+    def _propose(self, n: int) -> torch.Tensor:
+        from_targets = torch.rand(n, generator=self.generator) < self.eps
+        target_goals = self.targets[torch.randint(self.num_targets, (n,), generator=self.generator)]
+        size = self._goal_set.shape[0]
+        if size == 0:
+            return target_goals
+        weights = self._ratings.clamp_min(0.0)
+        if self.prio and float(weights.sum()) > 0.0:
+            index = torch.multinomial(weights, n, replacement=True, generator=self.generator)
+        else:
+            index = torch.randint(size, (n,), generator=self.generator)
+        return torch.where(from_targets.unsqueeze(-1), target_goals, self._goal_set[index])
+
+    # -- checkpointing --------------------------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        state = super().state_dict()
+        discriminator_state = getattr(self.discriminator, "state_dict", None)
+        if callable(discriminator_state):
+            discriminator_state = {
+                k: v.detach().clone() if isinstance(v, torch.Tensor) else v for k, v in discriminator_state().items()
+            }
+        else:
+            discriminator_state = None
+        state.update(
+            goal_set=self._goal_set.clone(),
+            ratings=self._ratings.clone(),
+            num_targets=self.num_targets,
+            discriminator=discriminator_state,
+        )
+        return state
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        super().load_state_dict(state_dict)
+        num_targets = state_dict.get("num_targets", self.num_targets)
+        if num_targets != self.num_targets:
+            raise ValueError(f"state_dict is for {num_targets} targets, but this proposer has {self.num_targets}.")
+        goal_set = check_goals(
+            state_dict.get("goal_set", self._goal_set),
+            "state_dict['goal_set']",
+            goal_dim=self.goal_dim,
+            allow_empty=True,
+        )
+        ratings = torch.as_tensor(state_dict.get("ratings", self._ratings)).float()
+        if ratings.shape != (goal_set.shape[0],):
+            raise ValueError(
+                f"state_dict['ratings'] must have shape ({goal_set.shape[0]},), got {tuple(ratings.shape)}."
+            )
+        self._goal_set, self._ratings = goal_set.cpu().clone(), ratings.cpu().clone()
+        if state_dict.get("discriminator") is not None:
+            self.discriminator.load_state_dict(state_dict["discriminator"])
+
+    def to(self, device: torch.device | str) -> DirectedHERProposer:
+        """Return goals on ``device`` and move the discriminator there (its optimizer state follows)."""
+        super().to(device)
+        if callable(getattr(self.discriminator, "to", None)):
+            self.discriminator.to(device)
+        return self
+
+    def __repr__(self) -> str:
+        return (
+            f"{type(self).__name__}(num_targets={self.num_targets}, goal_set={self._goal_set.shape[0]}, "
+            f"eps={self.eps}, prio={self.prio}, train_discriminator={self.train_discriminator}, device={self.device})"
+        )

@@ -1,0 +1,42 @@
+# DDPG + HER (OpenAI baselines defaults, shared/REFERENCE.md section 5) with a choice of initial-goal proposer.
+# Override any entry on the command line: python recipes/her.py goals=targets seed=3 cycles=50
+env: crossgrid          # crossgrid | mazegrid
+goals: directed         # uniform | targets | l2 | directed | directed_prio
+seed: 0
+out: null               # default: results/her/<env>_<goals>_s<seed>
+
+# collection: one cycle = n_envs episodes collected in parallel, then `updates` gradient steps
+n_envs: 10
+cycles: 100
+updates: 40
+batch_size: 256
+buffer_size: 1000000
+relabel: {strategy: future, k: 4}
+
+# networks and optimisation
+hidden: [256, 256, 256]
+lr_actor: 0.001
+lr_critic: 0.001
+polyak: 0.95            # target = polyak * target + (1 - polyak) * online, once per cycle
+action_l2: 1.0
+gamma: null             # default 1 - 1 / horizon
+clip_obs: 5.0
+
+# exploration
+random_prob: 0.3
+noise_std: 0.2
+
+# directed goal proposers
+eps: 0.2                # probability of a training target as initial goal (directed, directed_prio)
+n_targets: 100          # training targets drawn from the target region (grids)
+discriminator: {hidden: [64, 64], lr: 0.001, steps: 100, pretrain_steps: 300, pretrain_rollouts: 10}
+
+# evaluation, logging, checkpoints
+eval_every: 5           # cycles
+n_eval_space: 100
+n_eval_target: 50
+eval_seed: 1234
+checkpoint_every: 10    # cycles
+wandb: false
+wandb_mode: offline
+progress: true

@@ -1,0 +1,324 @@
+"""DDPG + HER with a choice of initial-goal proposer: Directed HER (thesis section 3.4) and its baselines.
+
+    python recipes/her.py                                   # Directed HER on CrossGrid (recipes/configs/her.yaml)
+    python recipes/her.py goals=targets seed=3 cycles=50    # any config entry can be overridden as key=value
+    python recipes/her.py resume=results/her/crossgrid_directed_s0   # continue an interrupted run
+
+Each cycle collects ``n_envs`` episodes in parallel with a stock TorchRL ``Collector`` over
+``TransformedEnv(GridEnv, ResetGoal(proposer))``, stores them in a ``TensorDictReplayBuffer`` whose
+``HindsightSampler`` + ``HindsightRelabel`` replay future achieved goals, and runs ``updates`` DDPG steps
+(``HERDDPGLoss``: TorchRL's ``DDPGLoss`` with clipped targets and an action penalty). The proposer sees each
+cycle's episodes (``proposer.observe``): Directed HER rates their achieved goals with the target discriminator and
+keeps the best of each episode as next cycle's initial goals. Every ``eval_every`` cycles the deterministic policy's
+coverage of a whole-space and a target goal set is measured. Writes to ``out``: ``config.yaml``, ``metrics.csv``,
+``initial_goals.pt`` (the goals each cycle's episodes started with), ``checkpoint/`` (everything needed to resume).
+"""
+
+import csv
+import logging
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import torch
+import yaml
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.envs import TransformedEnv
+from torchrl.modules import MLP, TanhModule, ValueOperator
+from torchrl.objectives import SoftUpdate
+from tqdm import tqdm
+
+from dcg.envs import get_layout, make_grid_env
+from dcg.evaluation import coverage, grid_goal_sets
+from dcg.modules import HERExploration, RunningNormalizer, TargetDiscriminator, normalized_input
+from dcg.objectives import HERDDPGLoss
+from dcg.samplers import (
+    DirectedHERProposer,
+    HindsightSampler,
+    NearestAchievedGoalProposer,
+    TargetGoalProposer,
+    UniformGoalProposer,
+)
+from dcg.transforms import HindsightRelabel, ResetGoal
+
+logger = logging.getLogger("recipes.her")
+GOALS = ("uniform", "targets", "l2", "directed", "directed_prio")
+
+
+# -- configuration: YAML defaults, key=value overrides ---------------------------------------------------------------
+def load_config(argv: list[str]) -> dict:
+    overrides = {}
+    for arg in argv:
+        if "=" not in arg:
+            raise SystemExit(f"arguments are key=value overrides, got {arg!r}")
+        key, value = arg.split("=", 1)
+        overrides[key] = yaml.safe_load(value)
+    if "resume" in overrides:
+        cfg = yaml.safe_load((Path(overrides["resume"]) / "config.yaml").read_text())
+        cfg.update({k: v for k, v in overrides.items() if k != "resume"})
+        cfg["resume"] = overrides["resume"]
+        return cfg
+    cfg = yaml.safe_load(Path(overrides.pop("config", Path(__file__).parent / "configs" / "her.yaml")).read_text())
+    for key, value in overrides.items():
+        node, *path = key.split(".")
+        if node not in cfg:
+            raise SystemExit(f"unknown config entry {node!r}; known: {sorted(cfg)}")
+        if path:
+            cfg[node][path[0]] = value
+        else:
+            cfg[node] = value
+    if cfg["goals"] not in GOALS:
+        raise SystemExit(f"goals must be one of {GOALS}, got {cfg['goals']!r}")
+    cfg["out"] = cfg["out"] or f"results/her/{cfg['env']}_{cfg['goals']}_s{cfg['seed']}"
+    cfg["resume"] = None
+    return cfg
+
+
+def main(argv: list[str]) -> dict:
+    cfg = load_config(argv)
+    out = Path(cfg["out"])
+    resume = cfg["resume"] is not None
+    out.mkdir(parents=True, exist_ok=True)
+    if not resume:
+        (out / "config.yaml").write_text(yaml.safe_dump({k: v for k, v in cfg.items() if k != "resume"}))
+    torch.manual_seed(cfg["seed"])
+    torch.set_num_threads(1)
+
+    # -- environment, goals and targets ------------------------------------------------------------------------
+    layout = get_layout(cfg["env"])
+    probe = make_grid_env(layout)
+    horizon, reward_fn = probe.horizon, probe.reward_fn
+    gamma = cfg["gamma"] or 1 - 1 / horizon
+    gen = torch.Generator().manual_seed(cfg["seed"])
+    targets = layout.sample_target(cfg["n_targets"], generator=gen)
+    eval_goals = grid_goal_sets(
+        layout, n_space=cfg["n_eval_space"], n_target=cfg["n_eval_target"], seed=cfg["eval_seed"]
+    )
+
+    discriminator = None
+    if cfg["goals"] in ("directed", "directed_prio"):
+        d = cfg["discriminator"]
+        discriminator = TargetDiscriminator(2, hidden=tuple(d["hidden"]), lr=d["lr"])
+        proposer = DirectedHERProposer(
+            discriminator,
+            targets,
+            eps=cfg["eps"],
+            prio=cfg["goals"] == "directed_prio",
+            discriminator_steps=d["steps"],
+            seed=cfg["seed"],
+        )
+    elif cfg["goals"] == "l2":
+        proposer = NearestAchievedGoalProposer(targets, seed=cfg["seed"])
+    elif cfg["goals"] == "targets":
+        proposer = TargetGoalProposer(targets, seed=cfg["seed"])
+    else:
+        proposer = UniformGoalProposer(
+            layout.low, layout.high, goal_dim=2, feasible=layout.is_feasible, seed=cfg["seed"]
+        )
+
+    def make_env(n: int, goal_proposer) -> TransformedEnv:
+        return TransformedEnv(
+            make_grid_env(layout, batch_size=n, seed=cfg["seed"]), ResetGoal(goal_proposer, reward_fn=reward_fn)
+        )
+
+    env = make_env(cfg["n_envs"], proposer)
+
+    # -- actor, critic, loss: inputs normalised by running statistics shared by online and target nets ---------
+    obs_norm = RunningNormalizer(8, clip=cfg["clip_obs"])
+    goal_norm = RunningNormalizer(2, clip=cfg["clip_obs"])
+    hidden = cfg["hidden"]
+    actor = TensorDictSequential(
+        normalized_input([obs_norm, goal_norm]),
+        TensorDictModule(MLP(in_features=10, out_features=2, num_cells=hidden), ["policy_input"], ["param"]),
+        TanhModule(in_keys=["param"], out_keys=["action"], spec=env.action_spec_unbatched),
+    )
+    critic = TensorDictSequential(
+        normalized_input([obs_norm, goal_norm]),
+        ValueOperator(MLP(in_features=12, out_features=1, num_cells=hidden), in_keys=["policy_input", "action"]),
+    )
+    loss = HERDDPGLoss(
+        actor,
+        critic,
+        target_clip=(-1 / (1 - gamma), 0.0),
+        action_l2=cfg["action_l2"],
+        delay_actor=True,
+        delay_value=True,
+    )
+    loss.make_value_estimator(gamma=gamma)
+    optim_actor = torch.optim.Adam(loss.actor_network_params.parameters(), lr=cfg["lr_actor"])
+    optim_critic = torch.optim.Adam(loss.value_network_params.parameters(), lr=cfg["lr_critic"])
+    target_update = SoftUpdate(loss, eps=cfg["polyak"])
+    explore = TensorDictSequential(actor, HERExploration(noise_std=cfg["noise_std"], random_prob=cfg["random_prob"]))
+
+    # -- replay buffer with hindsight relabelling ---------------------------------------------------------------
+    sampler = HindsightSampler(strategy=cfg["relabel"]["strategy"], k=cfg["relabel"]["k"])
+    buffer = TensorDictReplayBuffer(
+        storage=LazyTensorStorage(cfg["buffer_size"]),
+        sampler=sampler,
+        transform=HindsightRelabel(sampler, reward_fn),
+        batch_size=cfg["batch_size"],
+    )
+
+    # -- state: fresh, or restored from the checkpoint -----------------------------------------------------------
+    ckpt_dir = out / "checkpoint"
+    start_cycle, env_steps, n_updates, wall, initial_goals = 0, 0, 0, 0.0, []
+    traj_offset = 0  # a new collector counts trajectory ids from 0 again: keep ids unique across resumes
+    next_traj_id = 0
+    if resume:
+        state = torch.load(ckpt_dir / "state.pt", weights_only=False)
+        loss.load_state_dict(state["loss"])
+        optim_actor.load_state_dict(state["optim_actor"])
+        optim_critic.load_state_dict(state["optim_critic"])
+        obs_norm.load_state_dict(state["obs_norm"])
+        goal_norm.load_state_dict(state["goal_norm"])
+        proposer.load_state_dict(state["proposer"])
+        buffer.loads(ckpt_dir / "buffer")
+        torch.set_rng_state(state["torch_rng"])
+        start_cycle, env_steps, n_updates, wall = state["cycle"], state["env_steps"], state["updates"], state["wall"]
+        traj_offset = state["next_traj_id"]
+        initial_goals = torch.load(out / "initial_goals.pt")[:start_cycle]
+        rows = list(csv.DictReader((out / "metrics.csv").open()))
+        rows = [r for r in rows if int(r["cycle"]) <= start_cycle]
+        logger.info("resumed %s at cycle %d", out, start_cycle)
+    else:
+        rows = []
+        if discriminator is not None and cfg["discriminator"]["pretrain_rollouts"] > 0:
+            with torch.no_grad():  # pretraining on states of short random rollouts (thesis section 3.3)
+                random_env = make_grid_env(
+                    layout, batch_size=cfg["discriminator"]["pretrain_rollouts"], seed=cfg["seed"]
+                )
+                states = random_env.rollout(horizon // 3)["next", "achieved_goal"].reshape(-1, 2)
+            discriminator.pretrain(states, targets, steps=cfg["discriminator"]["pretrain_steps"])
+
+    csv_path = out / "metrics.csv"
+    fields = [
+        "cycle",
+        "env_steps",
+        "updates",
+        "wall_s",
+        "coverage_space",
+        "coverage_target",
+        "train_success",
+        "loss_actor",
+        "loss_critic",
+        "disc_accuracy",
+        "relabelled",
+    ]
+    with csv_path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
+    wandb_logger = None
+    if cfg["wandb"]:
+        from torchrl.record.loggers import WandbLogger  # optional dependency: pip install 'dcg[wandb]'
+
+        wandb_logger = WandbLogger(exp_name=out.name, offline=cfg["wandb_mode"] == "offline", save_dir=str(out))
+
+    def evaluate() -> dict:
+        res = {}
+        for name, goals in eval_goals.items():
+            frac, _ = coverage(make_env, actor, goals)
+            res[f"coverage_{name}"] = frac
+        return res
+
+    def save_checkpoint(cycle: int) -> None:
+        tmp = out / "checkpoint.tmp"
+        tmp.mkdir(exist_ok=True)
+        buffer.dumps(tmp / "buffer")
+        torch.save(
+            {
+                "loss": loss.state_dict(),
+                "optim_actor": optim_actor.state_dict(),
+                "optim_critic": optim_critic.state_dict(),
+                "obs_norm": obs_norm.state_dict(),
+                "goal_norm": goal_norm.state_dict(),
+                "proposer": proposer.state_dict(),
+                "torch_rng": torch.get_rng_state(),
+                "cycle": cycle,
+                "env_steps": env_steps,
+                "updates": n_updates,
+                "wall": wall,
+                "next_traj_id": next_traj_id,
+            },
+            tmp / "state.pt",
+        )
+        torch.save(initial_goals, out / "initial_goals.pt")
+        if ckpt_dir.exists():  # swap in the new checkpoint only once it is complete
+            ckpt_dir.rename(out / "checkpoint.old")
+        tmp.rename(ckpt_dir)
+        if (out / "checkpoint.old").exists():
+            shutil.rmtree(out / "checkpoint.old")
+
+    # -- training loop ---------------------------------------------------------------------------------------------
+    # reset_at_each_iter: every cycle's episodes start after proposer.observe saw the previous cycle, so Directed HER's
+    # goals come from the previous iteration (Algorithm 4), not the one before
+    frames = cfg["n_envs"] * horizon
+    collector = Collector(
+        env,
+        explore,
+        frames_per_batch=frames,
+        total_frames=frames * (cfg["cycles"] - start_cycle),
+        reset_at_each_iter=True,
+        auto_register_policy_transforms=False,
+    )
+    if resume:  # building the collector reset the env (goals drawn) and drew random numbers: restore both again
+        proposer.load_state_dict(state["proposer"])
+        torch.set_rng_state(state["torch_rng"])
+    bar = tqdm(total=cfg["cycles"], initial=start_cycle, disable=not cfg["progress"], desc=out.name)
+    t0 = time.perf_counter() - wall
+    metrics = {}
+    for cycle, data in enumerate(collector, start=start_cycle):
+        data["collector", "traj_ids"] += traj_offset
+        next_traj_id = int(data["collector", "traj_ids"].max()) + 1
+        initial_goals.append(data["desired_goal"][:, 0].clone())
+        proposer.observe(data)
+        obs_norm.update(data["observation"])
+        goal_norm.update(torch.cat([data["desired_goal"], data["next", "achieved_goal"]]))
+        buffer.extend(data.reshape(-1))
+        env_steps += data.numel()
+        for _ in range(cfg["updates"]):
+            batch = buffer.sample()
+            losses = loss(batch)
+            optim_actor.zero_grad()
+            optim_critic.zero_grad()
+            (losses["loss_actor"] + losses["loss_value"]).backward()  # the actor loss sees detached critic params
+            optim_actor.step()
+            optim_critic.step()
+            n_updates += 1
+        target_update.step()  # polyak averaging once per cycle, as baselines' HER
+        wall = time.perf_counter() - t0
+        done_cycle = cycle + 1
+        if done_cycle % cfg["eval_every"] == 0 or done_cycle == cfg["cycles"]:
+            metrics = {
+                "cycle": done_cycle,
+                "env_steps": env_steps,
+                "updates": n_updates,
+                "wall_s": round(wall, 2),
+                **evaluate(),
+                "train_success": data["next", "success"].any(-2).float().mean().item(),
+                "loss_actor": losses["loss_actor"].item(),
+                "loss_critic": losses["loss_value"].item(),
+                "disc_accuracy": (getattr(proposer, "last_fit", None) or {}).get("accuracy", ""),
+                "relabelled": batch["relabelled"].float().mean().item(),
+            }
+            with csv_path.open("a", newline="") as f:
+                csv.DictWriter(f, fieldnames=fields).writerow(metrics)
+            if wandb_logger is not None:
+                for k, v in metrics.items():
+                    if isinstance(v, float):
+                        wandb_logger.log_scalar(k, v, step=env_steps)
+            bar.set_postfix(target=f"{metrics['coverage_target']:.2f}", space=f"{metrics['coverage_space']:.2f}")
+        if done_cycle % cfg["checkpoint_every"] == 0 or done_cycle == cfg["cycles"]:
+            save_checkpoint(done_cycle)
+        bar.update(1)
+    collector.shutdown()
+    bar.close()
+    return metrics
+
+
+if __name__ == "__main__":
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    main(sys.argv[1:])

@@ -1,0 +1,89 @@
+"""Plots and a table from a sweep of recipes/her.py runs (thesis Figures 4.9, 4.10, 4.11).
+
+    python recipes/plot_her.py root=results/her env=crossgrid out=docs/results
+
+Reads ``<root>/<env>_<method>_s<seed>/metrics.csv``; writes ``<out>/<env>_coverage.png`` (whole-space and target
+coverage, mean and 95% confidence interval over seeds), ``<out>/<env>_initial_goals.png`` (the initial goals of one
+Directed HER run over time) and ``<out>/<env>_table.md`` (env steps to 50% and 90% target coverage), and prints the
+table.
+"""
+
+import csv
+import re
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import torch
+from matplotlib.figure import Figure
+
+from dcg.plotting import mean_ci, plot_curves, plot_goal_snapshots, steps_to_threshold
+
+ORDER = ("directed", "directed_prio", "targets", "uniform", "l2")
+
+
+def load_runs(root: Path, env: str) -> dict[str, list[dict[str, torch.Tensor]]]:
+    runs = defaultdict(list)
+    for path in sorted(root.glob(f"{env}_*_s*/metrics.csv")):
+        match = re.fullmatch(rf"{env}_(.+)_s(\d+)", path.parent.name)
+        rows = list(csv.DictReader(path.open()))
+        if match and rows:
+            cols = {
+                k: torch.tensor([float(r[k]) for r in rows]) for k in ("env_steps", "coverage_space", "coverage_target")
+            }
+            runs[match.group(1)].append(cols)
+    return dict(sorted(runs.items(), key=lambda kv: ORDER.index(kv[0]) if kv[0] in ORDER else len(ORDER)))
+
+
+def common_curves(runs: dict, key: str) -> dict[str, tuple[torch.Tensor, torch.Tensor]]:
+    curves = {}
+    for method, seeds in runs.items():
+        n = min(len(r["env_steps"]) for r in seeds)  # runs still in progress: the part all seeds have
+        curves[method] = (seeds[0]["env_steps"][:n], torch.stack([r[key][:n] for r in seeds]))
+    return curves
+
+
+def main(argv: list[str]) -> None:
+    args = dict(arg.split("=", 1) for arg in argv)
+    root, env = Path(args.get("root", "results/her")), args.get("env", "crossgrid")
+    out = Path(args.get("out", "docs/results"))
+    out.mkdir(parents=True, exist_ok=True)
+    runs = load_runs(root, env)
+    if not runs:
+        raise SystemExit(f"no runs found under {root} for env {env!r}")
+
+    fig = Figure(figsize=(10, 4))
+    ax_space, ax_target = fig.subplots(1, 2)
+    plot_curves(common_curves(runs, "coverage_space"), ax_space, ylabel="whole-space coverage", title=env)
+    plot_curves(common_curves(runs, "coverage_target"), ax_target, ylabel="target coverage", title=env)
+    fig.tight_layout()
+    fig.savefig(out / f"{env}_coverage.png", dpi=120)
+
+    lines = [
+        "| method | seeds | env steps to 50% target coverage | reached | env steps to 90% | reached |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for method, seeds in runs.items():
+        cells = []
+        for threshold in (0.5, 0.9):
+            steps = torch.tensor([steps_to_threshold(r["env_steps"], r["coverage_target"], threshold) for r in seeds])
+            reached = int((~torch.isnan(steps)).sum())
+            mean, half = mean_ci(steps)
+            text = "never" if reached == 0 else f"{mean:,.0f} ± {half:,.0f}" if reached > 1 else f"{mean:,.0f}"
+            cells += [text, f"{reached}/{len(seeds)}"]
+        lines.append(f"| {method} | {len(seeds)} | " + " | ".join(cells) + " |")
+    table = "\n".join(lines) + "\n\n(mean ± 95% CI over the seeds that reached the threshold)\n"
+    (out / f"{env}_table.md").write_text(table)
+    print(table)
+
+    goals_file = next(iter(sorted(root.glob(f"{env}_directed_s*/initial_goals.pt"))), None)
+    if goals_file is not None:
+        goals = torch.load(goals_file)
+        picks = sorted({int(i) for i in torch.linspace(0, len(goals) - 1, 10).round().tolist()})
+        fig = plot_goal_snapshots(env, goals, picks)
+        fig.savefig(out / f"{env}_initial_goals.png", dpi=100)
+    print(f"wrote {out}/{env}_coverage.png, {env}_table.md" + (", initial goals" if goals_file else ""))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
