@@ -49,6 +49,19 @@ GOALS = ("uniform", "targets", "l2", "directed", "directed_prio")
 
 
 # -- configuration: YAML defaults, key=value overrides ---------------------------------------------------------------
+def read_config(path: Path) -> dict:
+    """A YAML config; ``base: other.yaml`` (relative to it) is read first and updated with the rest."""
+    cfg = yaml.safe_load(path.read_text())
+    base = cfg.pop("base", None)
+    if base is None:
+        return cfg
+    merged = read_config(path.parent / base)
+    unknown = set(cfg) - set(merged)
+    if unknown:
+        raise SystemExit(f"{path}: unknown config entries {sorted(unknown)}")
+    return merged | cfg
+
+
 def load_config(argv: list[str]) -> dict:
     overrides = {}
     for arg in argv:
@@ -61,7 +74,7 @@ def load_config(argv: list[str]) -> dict:
         cfg.update({k: v for k, v in overrides.items() if k != "resume"})
         cfg["resume"] = overrides["resume"]
         return cfg
-    cfg = yaml.safe_load(Path(overrides.pop("config", Path(__file__).parent / "configs" / "her.yaml")).read_text())
+    cfg = read_config(Path(overrides.pop("config", Path(__file__).parent / "configs" / "her.yaml")))
     for key, value in overrides.items():
         node, *path = key.split(".")
         if node not in cfg:
@@ -288,7 +301,7 @@ def main(argv: list[str]) -> dict:
             optim_actor.step()
             optim_critic.step()
             n_updates += 1
-        target_update.step()  # polyak averaging once per cycle, as baselines' HER
+            target_update.step()
         wall = time.perf_counter() - t0
         done_cycle = cycle + 1
         if done_cycle % cfg["eval_every"] == 0 or done_cycle == cfg["cycles"]:

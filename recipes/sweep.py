@@ -13,6 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+import yaml
+
 
 def parse_seeds(text: str) -> list[int]:
     seeds = []
@@ -22,10 +24,12 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def run_is_done(out: Path, cycles: int) -> bool:
-    path = out / "metrics.csv"
-    if not path.exists():
+def run_is_done(out: Path, cycles: int | None) -> bool:
+    """Whether the run's metrics reach ``cycles`` (default: the ``cycles`` of the run's own config.yaml)."""
+    path, config = out / "metrics.csv", out / "config.yaml"
+    if not path.exists() or not config.exists():
         return False
+    cycles = cycles if cycles is not None else yaml.safe_load(config.read_text())["cycles"]
     rows = list(csv.DictReader(path.open()))
     return bool(rows) and int(rows[-1]["cycle"]) >= cycles
 
@@ -38,7 +42,7 @@ def main(argv: list[str]) -> None:
     seeds = parse_seeds(args.pop("seeds", "0"))
     jobs = int(args.pop("jobs", "2"))
     root = Path(args.pop("root", f"results/{recipe.stem}"))
-    cycles = int(args.get("cycles", "100"))
+    cycles = int(args["cycles"]) if "cycles" in args else None
     extra = [f"{k}={v}" for k, v in args.items()]
 
     queue = []

@@ -83,25 +83,24 @@ class Layout:
         in_bounds = ((points >= self.low) & (points <= self.high)).all(-1)
         return in_bounds & ~inside_wall.any(-1)
 
-    def limits(self, points: torch.Tensor) -> torch.Tensor:
-        """How far the point can move along each axis before it meets a wall or a bound.
+    def axis_limits(self, points: torch.Tensor, axis: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """Where motion along ``axis`` (0: x, 1: y) stops, upwards and downwards: two ``[..., 1]`` tensors.
 
-        Returns a ``[..., 4]`` tensor of the coordinates where motion stops: ``(x+, x-, y+, y-)``. A wall blocks
-        motion along x when the point lies strictly within its y-range (and along y when strictly within its
-        x-range), which is exactly when the point cannot slide past it.
+        A wall blocks motion along x when the point lies strictly within its y-range (and along y when strictly
+        within its x-range), which is exactly when the point cannot slide past it.
         """
         w = self._solid.to(device=points.device, dtype=points.dtype)
-        x, y = points[..., 0:1], points[..., 1:2]
-        in_y = (y > w[:, 1]) & (y < w[:, 3])
-        in_x = (x > w[:, 0]) & (x < w[:, 2])
-        hi = torch.full_like(x, self.high)
-        lo = torch.full_like(x, self.low)
-        inf = torch.tensor(float("inf"), dtype=points.dtype, device=points.device)
-        x_pos = torch.where(in_y & (w[:, 0] >= x), w[:, 0], inf).amin(-1, keepdim=True).minimum(hi)
-        x_neg = torch.where(in_y & (w[:, 2] <= x), w[:, 2], -inf).amax(-1, keepdim=True).maximum(lo)
-        y_pos = torch.where(in_x & (w[:, 1] >= y), w[:, 1], inf).amin(-1, keepdim=True).minimum(hi)
-        y_neg = torch.where(in_x & (w[:, 3] <= y), w[:, 3], -inf).amax(-1, keepdim=True).maximum(lo)
-        return torch.cat([x_pos, x_neg, y_pos, y_neg], -1)
+        other = 1 - axis
+        c, o = points[..., axis : axis + 1], points[..., other : other + 1]
+        facing = (o > w[:, other]) & (o < w[:, other + 2])
+        near, far = w[:, axis], w[:, axis + 2]
+        up = torch.where(facing & (near >= c), near, float("inf")).amin(-1, keepdim=True).clamp(max=self.high)
+        down = torch.where(facing & (far <= c), far, float("-inf")).amax(-1, keepdim=True).clamp(min=self.low)
+        return up, down
+
+    def limits(self, points: torch.Tensor) -> torch.Tensor:
+        """The coordinates where motion stops along each axis, ``[..., 4]``: ``(x+, x-, y+, y-)``."""
+        return torch.cat([*self.axis_limits(points, 0), *self.axis_limits(points, 1)], -1)
 
     def distances(self, points: torch.Tensor) -> torch.Tensor:
         """Distances to the nearest wall or bound in the ``+x, -x, +y, -y`` directions, shape ``[..., 4]``."""
@@ -120,12 +119,12 @@ class Layout:
         """
         x, y = points[..., 0:1], points[..., 1:2]
         dx, dy = delta[..., 0:1], delta[..., 1:2]
-        lim = self.limits(points)
+        up, down = self.axis_limits(points, 0)
         want_x = x + dx
-        new_x = torch.where(dx > 0, want_x.minimum(lim[..., 0:1]), want_x.maximum(lim[..., 1:2]))
-        lim = self.limits(torch.cat([new_x, y], -1))
+        new_x = torch.where(dx > 0, want_x.minimum(up), want_x.maximum(down))
+        up, down = self.axis_limits(torch.cat([new_x, y], -1), 1)
         want_y = y + dy
-        new_y = torch.where(dy > 0, want_y.minimum(lim[..., 2:3]), want_y.maximum(lim[..., 3:4]))
+        new_y = torch.where(dy > 0, want_y.minimum(up), want_y.maximum(down))
         blocked = torch.cat([new_x != want_x, new_y != want_y], -1)
         return torch.cat([new_x, new_y], -1), blocked
 

@@ -17,7 +17,8 @@ relabel: {strategy: future, k: 4}
 hidden: [256, 256, 256]
 lr_actor: 0.001
 lr_critic: 0.001
-polyak: 0.95            # target = polyak * target + (1 - polyak) * online, once per cycle
+polyak: 0.9987          # target = polyak * target + (1 - polyak) * online after every update (0.9987^40 = 0.95:
+                        # baselines' 0.95 once per cycle of 40 updates)
 action_l2: 1.0
 gamma: null             # default 1 - 1 / horizon
 clip_obs: 5.0

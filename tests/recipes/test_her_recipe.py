@@ -1,0 +1,115 @@
+"""Smoke runs of recipes/her.py, its resume, and the sweep + plot commands (tiny settings)."""
+
+import csv
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+RECIPES = Path(__file__).resolve().parents[2] / "recipes"
+TINY = [
+    "hidden=[32,32]",
+    "updates=4",
+    "n_envs=3",
+    "eval_every=1",
+    "checkpoint_every=2",
+    "progress=false",
+    "n_eval_space=10",
+    "n_eval_target=5",
+    "discriminator.pretrain_steps=20",
+    "discriminator.steps=10",
+]
+
+
+def load(name: str):
+    spec = importlib.util.spec_from_file_location(f"recipe_{name}", RECIPES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def metrics(out: Path) -> list[dict]:
+    return list(csv.DictReader((out / "metrics.csv").open()))
+
+
+@pytest.mark.parametrize("goals", ["directed", "directed_prio", "targets", "uniform", "l2"])
+def test_her_recipe_runs_and_writes_outputs(tmp_path, goals):
+    her = load("her")
+    out = tmp_path / goals
+    her.main([f"goals={goals}", "cycles=2", f"out={out}", *TINY])
+    rows = metrics(out)
+    assert [int(r["cycle"]) for r in rows] == [1, 2]
+    assert [int(r["env_steps"]) for r in rows] == [450, 900]
+    for r in rows:
+        assert 0.0 <= float(r["coverage_space"]) <= 1.0 and 0.0 <= float(r["coverage_target"]) <= 1.0
+        assert 0.5 < float(r["relabelled"]) < 1.0  # k = 4 relabels about 80 %
+    goals_used = torch.load(out / "initial_goals.pt")
+    assert len(goals_used) == 2 and goals_used[0].shape == (3, 2)
+    assert (out / "checkpoint" / "state.pt").exists() and (out / "config.yaml").exists()
+
+
+def test_her_resume_continues_exactly(tmp_path):
+    her = load("her")
+    straight, resumed = tmp_path / "straight", tmp_path / "resumed"
+    her.main(["cycles=4", f"out={straight}", *TINY])
+    her.main(["cycles=2", f"out={resumed}", *TINY])
+    her.main([f"resume={resumed}", "cycles=4"])
+    keys = [
+        "cycle",
+        "env_steps",
+        "updates",
+        "coverage_space",
+        "coverage_target",
+        "train_success",
+        "loss_actor",
+        "loss_critic",
+        "disc_accuracy",
+        "relabelled",
+    ]
+    a = [{k: r[k] for k in keys} for r in metrics(straight)]
+    b = [{k: r[k] for k in keys} for r in metrics(resumed)]
+    assert len(a) == 4 and a == b
+    goals_a, goals_b = torch.load(straight / "initial_goals.pt"), torch.load(resumed / "initial_goals.pt")
+    assert all(torch.equal(x, y) for x, y in zip(goals_a, goals_b, strict=True))
+
+
+def test_her_rejects_bad_overrides(tmp_path):
+    her = load("her")
+    with pytest.raises(SystemExit, match="goals must be one of"):
+        her.main(["goals=nope", f"out={tmp_path}"])
+    with pytest.raises(SystemExit, match="unknown config entry"):
+        her.main(["no_such_key=1", f"out={tmp_path}"])
+
+
+def test_sweep_and_plot(tmp_path):
+    root, docs = tmp_path / "runs", tmp_path / "docs"
+    cmd = [
+        sys.executable,
+        str(RECIPES / "sweep.py"),
+        "env=crossgrid",
+        "goals=directed,targets",
+        "seeds=0-1",
+        "jobs=2",
+        f"root={root}",
+        "cycles=2",
+        *[t for t in TINY if not t.startswith("progress")],
+    ]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "4 runs to do" in done.stdout
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert "0 runs to do (4 already done)" in again.stdout
+    plot = subprocess.run(
+        [sys.executable, str(RECIPES / "plot_her.py"), f"root={root}", "env=crossgrid", f"out={docs}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert plot.returncode == 0, plot.stderr
+    assert (docs / "crossgrid_coverage.png").stat().st_size > 10_000
+    assert (docs / "crossgrid_initial_goals.png").exists()
+    table = (docs / "crossgrid_table.md").read_text()
+    assert "| directed | 2 |" in table and "| targets | 2 |" in table
