@@ -2,7 +2,7 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: setup demo test test-slow lint pictures
+.PHONY: setup demo rollouts test test-slow lint pictures
 
 $(VENV)/.installed: pyproject.toml
 	python3 -m venv $(VENV)
@@ -12,8 +12,15 @@ $(VENV)/.installed: pyproject.toml
 
 setup: $(VENV)/.installed
 
+# The main job: Directed HER against HER Targets on CrossGrid, 2 seeds each (about 3 minutes on 2 cores), then the
+# coverage plot and the table of env steps to 50% / 90% target coverage. Finished runs are reused on a second call.
 demo: setup
-	$(PY) recipes/demo.py --out results/demo
+	$(PY) recipes/sweep.py env=crossgrid goals=directed,targets seeds=0-1 jobs=2 root=results/demo \
+		config=recipes/configs/her_grid.yaml cycles=30
+	$(PY) recipes/plot_her.py root=results/demo env=crossgrid out=results/demo
+
+rollouts: setup
+	$(PY) recipes/random_rollouts.py --out results/rollouts
 
 test: setup
 	$(PY) -m pytest -q -m "not slow"

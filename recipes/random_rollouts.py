@@ -1,7 +1,8 @@
-"""dcg's short demo: random-action rollouts on CrossGrid and MazeGrid, pictures of the layouts with trajectories.
+"""Random-action rollouts on CrossGrid and MazeGrid, pictures of the layouts with trajectories.
 
-Run with ``make demo`` (or ``python recipes/demo.py --out results/demo``). Writes one PNG per layout and prints,
-per layout, the env steps per second, the feasible area and the fraction of episodes whose random goal was reached.
+Run with ``make rollouts`` (or ``python recipes/random_rollouts.py --out results/rollouts``). Writes one PNG per
+layout and prints, per layout, the env steps per second, the feasible area and the fraction of episodes whose random
+goal was reached.
 """
 
 import argparse
