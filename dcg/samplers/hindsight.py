@@ -19,6 +19,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from tensordict import NestedKey, TensorDictBase
 from torchrl.data.replay_buffers import Sampler
@@ -55,8 +56,10 @@ class HindsightSampler(Sampler):
     For an episode still being collected, ``last`` is its newest stored step.
 
     Trajectories are told apart by ``traj_key`` (TorchRL collectors write ``("collector", "traj_ids")``), so
-    ``[n_envs, T]`` batches flattened into the buffer and interleaved writes from several collectors are handled.
-    Data without that key is split at ``done_key`` flags and must then come from one env, in time order.
+    ``[n_envs, T]`` batches flattened into the buffer and interleaved writes from several collectors are handled,
+    provided the ids are unique across collectors: the workers of a ``MultiSyncCollector`` / ``MultiAsyncCollector``
+    share one id pool, but separate ``Collector`` instances each count from 0, so their ids must be offset before
+    writing. Data without that key is split at ``done_key`` flags and must then come from one env, in time order.
 
     The sampler expects a buffer with a 1-D storage of single transitions (flatten collector batches with
     ``data.reshape(-1)``) and the default round-robin writer, and it must be paired with
@@ -145,9 +148,10 @@ class HindsightSampler(Sampler):
         self._pending: list[torch.Tensor] = []
         self._row_slot = torch.full((0,), -1, dtype=torch.long)  # storage row -> trajectory slot (-1: none)
         self._row_step = torch.zeros(0, dtype=torch.long)  # storage row -> step within its trajectory
+        self._row_code = torch.full((0,), -1, dtype=torch.long)  # both packed, slot << 32 | step, for sampling
         self._slot_count = torch.zeros(0, dtype=torch.long)  # slot -> steps seen (next step index)
         self._slot_first = torch.zeros(0, dtype=torch.long)  # slot -> oldest step still stored
-        self._table = torch.zeros(0, 1, dtype=torch.long)  # slot, step % width -> storage row
+        self._table = torch.zeros(0, 1, dtype=torch.long)  # slot, step % width -> storage row (width: a power of 2)
         self._slot_of: dict[int, int] = {}  # trajectory id -> slot
         self._id_of_slot: dict[int, int] = {}
         self._free_slots: list[int] = []
@@ -187,6 +191,7 @@ class HindsightSampler(Sampler):
             extra = capacity - len(self._row_slot)
             self._row_slot = torch.cat([self._row_slot, torch.full((extra,), -1, dtype=torch.long)])
             self._row_step = torch.cat([self._row_step, torch.zeros(extra, dtype=torch.long)])
+            self._row_code = torch.cat([self._row_code, torch.full((extra,), -1, dtype=torch.long)])
 
     def _alloc_slot(self, traj_id: int) -> int:
         if self._free_slots:
@@ -214,14 +219,14 @@ class HindsightSampler(Sampler):
     def _traj_ids(self, td: TensorDictBase, rows: torch.Tensor) -> torch.Tensor:
         ids = td.get(self.traj_key, None)
         if ids is not None:
-            return ids[rows].reshape(len(rows)).to(torch.long)
+            return ids[rows].reshape(len(rows)).to("cpu", torch.long)  # the bookkeeping lives on the CPU
         done = td.get(self.done_key, None)
         if done is None:
             raise KeyError(
                 f"HindsightSampler needs the trajectory id entry {self.traj_key!r} (written by TorchRL collectors) "
                 f"or the done entry {self.done_key!r} in the stored data; found neither."
             )
-        done = done[rows].reshape(len(rows)).bool()
+        done = done[rows].reshape(len(rows)).to("cpu", torch.bool)
         # a new trajectory starts at the first row unless the previous one is still open, and after every done row
         starts = torch.cat([torch.tensor([not self._open_synthetic]), done[:-1]])
         ids = self._next_synthetic_id - 1 + starts.long().cumsum(0)
@@ -258,6 +263,7 @@ class HindsightSampler(Sampler):
                 if self._slot_first[slot] >= self._slot_count[slot]:
                     self._free_slot(slot)
             self._row_slot[rows] = -1
+            self._row_code[rows] = -1
 
         # 2. map trajectory ids to slots, allocating new ones
         uniq, inverse = torch.unique(ids, return_inverse=True)
@@ -285,6 +291,7 @@ class HindsightSampler(Sampler):
             self._relayout(max(window, 2 * self._table.shape[1]))
         self._row_slot[rows] = slots
         self._row_step[rows] = steps
+        self._row_code[rows] = (slots << 32) | steps
         self._table[slots, steps % self._table.shape[1]] = rows
 
     def _relayout(self, width: int) -> None:
@@ -298,9 +305,6 @@ class HindsightSampler(Sampler):
         logger.debug("hindsight sampler table widened to %d steps", width)
 
     # -- sampling ---------------------------------------------------------------------------------------------
-    def _rand(self, n: int) -> torch.Tensor:
-        return torch.rand(n, generator=self._rng)
-
     def sample(self, storage: Storage, batch_size: int) -> tuple[torch.Tensor, dict]:
         """Draws ``batch_size`` transitions uniformly and their hindsight goals (handed to the relabel transform)."""
         n = len(storage)
@@ -311,23 +315,44 @@ class HindsightSampler(Sampler):
         achieved = td.get(self.achieved_goal_key, None)
         if achieved is None:
             raise KeyError(f"HindsightSampler reads hindsight goals from {self.achieved_goal_key!r}, not in the data.")
-        index = torch.randint(n, (batch_size,), generator=self._rng)
-        relabel = self._rand(batch_size) < self.relabel_ratio
+        # This runs for every sampled batch, so it is kept to few gathers from large arrays (in a 1M-row buffer each
+        # costs a TLB miss per sampled row) and element-wise ops on batch-sized arrays. The draws come from torch's
+        # generator (the buffer's, else the global one), so seeding torch seeds the sampler; the arithmetic runs on
+        # numpy views of the (CPU) bookkeeping, several times cheaper per op than torch calls on 256 elements.
+        # One draw of 53-bit uniforms gives the rows, the relabel decisions and the goal steps (its floor(u * n) are
+        # uniform to within n / 2**53; the clamps only guard against rounding).
+        u = torch.rand(3, batch_size, generator=self._rng, dtype=torch.float64).numpy()
+        index_np = np.minimum((u[0] * n).astype(np.int64), n - 1)
+        index = torch.from_numpy(index_np)
+        relabel = u[1] < self.relabel_ratio
         if self.strategy == "random":
-            goal_rows = torch.randint(n, (batch_size,), generator=self._rng)
+            goal_rows = np.minimum((u[2] * n).astype(np.int64), n - 1)
         else:
-            slot = self._row_slot[index]
-            t = self._row_step[index]
-            first, last = self._slot_first[slot], self._slot_count[slot] - 1
-            if self.strategy == "future":
-                tp = t + (self._rand(batch_size) * (last - t + 1)).long().clamp_max(last - t)
-            elif self.strategy == "final":
-                tp = last
-            else:  # episode
-                tp = first + (self._rand(batch_size) * (last - first + 1)).long().clamp_max(last - first)
-            goal_rows = self._table[slot, tp % self._table.shape[1]]
-        goal_rows = torch.where(relabel, goal_rows, index)
-        self._local.pending = (index, goal_rows, achieved[goal_rows], relabel)
+            row_code = self._row_code.numpy()
+            code = row_code[index_np]
+            slot, t = code >> 32, code & 0xFFFFFFFF
+            count = self._slot_count.numpy()[slot]  # the trajectory's newest stored step is count - 1
+            # d = t' - t, the goal step's offset from the sampled step
+            if self.strategy == "final":
+                d = count - 1 - t
+            elif self.strategy == "future":
+                span = count - t
+                d = np.minimum((u[2] * span).astype(np.int64), span - 1)  # t' uniform in [t, count - 1]
+            else:  # episode: t' uniform in [first, count - 1], first the oldest stored step
+                first = self._slot_first.numpy()[slot]
+                span = count - first
+                d = first - t + np.minimum((u[2] * span).astype(np.int64), span - 1)
+            # Step t' usually sits d rows away (a trajectory's steps are written contiguously within a write): check
+            # that row's code (on a page just read, so cheap), and look the others up in the table.
+            goal_rows = (index_np + d) % len(row_code)
+            miss = np.flatnonzero(row_code[goal_rows] != code + d)
+            if len(miss):
+                width = self._table.shape[1]
+                tp = t[miss] + d[miss]
+                goal_rows[miss] = self._table.numpy().reshape(-1)[slot[miss] * width + (tp & (width - 1))]
+        goal_rows = torch.from_numpy(np.where(relabel, goal_rows, index_np))
+        goals = achieved.index_select(0, goal_rows if achieved.device.type == "cpu" else goal_rows.to(achieved.device))
+        self._local.pending = (index, goal_rows, goals, torch.from_numpy(relabel))
         return index, {}
 
     def take_relabelling(self, batch_size: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -384,6 +409,7 @@ class HindsightSampler(Sampler):
         self._pending = [p.clone() for p in state_dict["pending"]]
         self._row_slot = state_dict["row_slot"].clone()
         self._row_step = state_dict["row_step"].clone()
+        self._row_code = torch.where(self._row_slot >= 0, (self._row_slot << 32) | self._row_step, -1)
         self._slot_count = state_dict["slot_count"].clone()
         self._slot_first = state_dict["slot_first"].clone()
         self._table = state_dict["table"].clone()

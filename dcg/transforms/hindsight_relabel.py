@@ -94,44 +94,60 @@ class HindsightRelabel(Transform):
         return reward == 0
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        # Runs for every sampled batch: each entry is read once and updated in place with one torch.where (the
+        # sample's tensors are fresh copies gathered from the storage, never views of it).
         if tensordict.ndim != 1:
             raise ValueError(
                 f"HindsightRelabel expects a [batch] sample, got batch size {tuple(tensordict.batch_size)}."
             )
         _, _, goals, relabel = self.sampler.take_relabelling(tensordict.batch_size[0])
-        relabel = relabel.to(tensordict.device)
-        goals = goals.to(tensordict.device)
+        device = tensordict.device
+        if device is not None and goals.device != device:
+            relabel, goals = relabel.to(device), goals.to(device)
+        masks: dict[int, torch.Tensor] = {}
 
-        def merge(key: NestedKey, new: torch.Tensor) -> None:
-            old = tensordict.get(key)
-            mask = relabel.reshape(-1, *[1] * (old.ndim - 1))
-            tensordict.set(key, torch.where(mask, new.reshape(old.shape).to(old.dtype), old))
+        def merge(key: NestedKey, old: torch.Tensor, new: torch.Tensor) -> None:
+            mask = masks.get(old.ndim)
+            if mask is None:
+                mask = masks[old.ndim] = relabel.view(-1, *[1] * (old.ndim - 1))
+            if new.shape != old.shape:
+                new = new.reshape(old.shape)
+            if new.dtype != old.dtype:
+                new = new.to(old.dtype)
+            torch.where(mask, new, old, out=old)
 
-        present = [k for k in self.goal_keys if tensordict.get(k, None) is not None]
-        if not present:
+        olds = [(key, tensordict.get(key, None)) for key in self.goal_keys]
+        olds = [(key, old) for key, old in olds if old is not None]
+        if not olds:
             raise KeyError(f"HindsightRelabel found none of the goal entries {self.goal_keys} in the sample.")
-        for key in present:
-            if tensordict.get(key).shape != goals.shape:
+        for key, old in olds:
+            if old.shape != goals.shape:
                 raise ValueError(
-                    f"the goal entry {key!r} has shape {tuple(tensordict.get(key).shape)} but the hindsight goals read "
+                    f"the goal entry {key!r} has shape {tuple(old.shape)} but the hindsight goals read "
                     f"from {self.sampler.achieved_goal_key!r} have shape {tuple(goals.shape)}: achieved and desired "
                     "goals must have the same shape."
                 )
-            merge(key, goals)
+            merge(key, old, goals)
         achieved_key = self.achieved_goal_key or self.sampler.achieved_goal_key
         achieved = tensordict.get(achieved_key, None)
         if achieved is None:
             raise KeyError(f"HindsightRelabel computes the reward from {achieved_key!r}, not in the sample.")
-        if tensordict.get(self.reward_key, None) is None:
+        old_reward = tensordict.get(self.reward_key, None)
+        if old_reward is None:
             raise KeyError(f"HindsightRelabel recomputes {self.reward_key!r}, not in the sample.")
-        reward = self.reward_fn(achieved, goals)
-        merge(self.reward_key, reward)
-        success = self._success(achieved, goals, reward)
-        if tensordict.get(self.success_key, None) is not None:
-            merge(self.success_key, success)
+        if type(self.reward_fn) is GoalReward:  # one distance computation for both (GoalReward.__call__'s values)
+            success = self.reward_fn.success(achieved, goals)
+            reward = success.to(achieved.dtype) - 1.0  # 0 on success, -1 otherwise
+        else:
+            reward = self.reward_fn(achieved, goals)
+            success = self._success(achieved, goals, reward)
+        merge(self.reward_key, old_reward, reward)
+        old_success = tensordict.get(self.success_key, None)
+        if old_success is not None:
+            merge(self.success_key, old_success, success)
         if self.terminate_on_success:
             terminated = tensordict.get(self.terminated_key)
-            merge(self.terminated_key, success)
+            merge(self.terminated_key, terminated, success)
             truncated = tensordict.get(self.truncated_key, torch.zeros_like(terminated))
             tensordict.set(self.done_key, tensordict.get(self.terminated_key) | truncated)
         tensordict.set(self.relabelled_key, relabel.unsqueeze(-1))

@@ -1,0 +1,298 @@
+"""Tests of :class:`dcg.transforms.HindsightRelabel`: what a relabelled sample holds, end to end with a collector.
+
+Stored transitions carry ``achieved_goal = [traj, step]`` and ``("next", "achieved_goal") = [traj, step + 0.5]``;
+rewards and success flags are stored as sentinels (``7`` and ``True``) that no recomputation gives, so a row left as
+stored is told from a recomputed one.
+"""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.collectors import Collector
+from torchrl.data import LazyMemmapStorage, LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
+from torchrl.envs import CatTensors, Compose, StepCounter, TransformedEnv
+
+from dcg.envs import CrossGrid
+from dcg.reward import GoalReward
+from dcg.samplers import HindsightSampler
+from dcg.transforms import HindsightRelabel
+
+REWARD = GoalReward(0.02)
+FAR = -100.0  # the stored desired goal, far from every achieved goal
+
+
+def episodes(n_traj: int, T: int, *, goal_dim: int = 2, truncate_last: bool = True) -> TensorDict:
+    traj = torch.arange(n_traj).repeat_interleave(T).float()
+    step = torch.arange(T).repeat(n_traj).float()
+    n = n_traj * T
+    pad = torch.zeros(n, goal_dim - 2)
+    last = (step == T - 1).unsqueeze(-1) & truncate_last
+    return TensorDict(
+        {
+            "observation": torch.randn(n, 4),
+            "achieved_goal": torch.cat([torch.stack([traj, step], -1), pad], -1),
+            "desired_goal": torch.full((n, 2), FAR),
+            "collector": {"traj_ids": traj.long()},
+            "next": {
+                "observation": torch.randn(n, 4),
+                "achieved_goal": torch.cat([torch.stack([traj, step + 0.5], -1), pad], -1),
+                "desired_goal": torch.full((n, 2), FAR),
+                "reward": torch.full((n, 1), 7.0),
+                "success": torch.ones(n, 1, dtype=torch.bool),
+                "done": last.clone(),
+                "terminated": torch.zeros(n, 1, dtype=torch.bool),
+                "truncated": last.clone(),
+            },
+        },
+        batch_size=[n],
+    )
+
+
+def buffer(sampler=None, *, transform=None, capacity=1000, batch_size=512, **relabel_kwargs):
+    sampler = sampler if sampler is not None else HindsightSampler(strategy="future", relabel_ratio=0.5)
+    if transform is None:
+        transform = HindsightRelabel(sampler, REWARD, **relabel_kwargs)
+    rb = TensorDictReplayBuffer(
+        storage=LazyTensorStorage(capacity), sampler=sampler, transform=transform, batch_size=batch_size
+    )
+    return sampler, rb
+
+
+# -- what a relabelled sample holds -------------------------------------------------------------------------------
+
+
+def test_goals_reward_success_and_mask():
+    torch.manual_seed(0)
+    _, rb = buffer()
+    rb.extend(episodes(10, 8))
+    batch = rb.sample()
+    rel = batch["relabelled"]
+    assert rel.shape == (512, 1) and rel.dtype == torch.bool
+    rel = rel.squeeze(-1)
+    assert 0.4 < rel.float().mean() < 0.6
+    goal, next_goal = batch["desired_goal"], batch["next", "desired_goal"]
+    # rows left alone keep everything as stored
+    assert bool((goal[~rel] == FAR).all()) and bool((next_goal[~rel] == FAR).all())
+    assert bool((batch["next", "reward"][~rel] == 7).all()) and bool(batch["next", "success"][~rel].all())
+    # relabelled rows: both goal entries hold a post-action achieved goal of the same trajectory, not before the step
+    assert torch.equal(goal[rel], next_goal[rel])
+    assert bool((goal[rel, 0] == batch["achieved_goal"][rel, 0]).all())
+    assert bool((goal[rel, 1] >= batch["next", "achieved_goal"][rel, 1]).all())
+    assert bool((goal[rel, 1] % 1 == 0.5).all())
+    # the reward and success are recomputed from ("next", "achieved_goal") and the new goal
+    want = REWARD(batch["next", "achieved_goal"][rel], goal[rel])
+    assert torch.equal(batch["next", "reward"][rel], want)
+    assert torch.equal(batch["next", "success"][rel], want == 0)
+    own = rel & (goal == batch["next", "achieved_goal"]).all(-1)  # t' == t: the goal this very action reached
+    assert bool(own.any()) and bool((batch["next", "reward"][own] == 0).all())
+    assert bool(batch["next", "success"][own].all())
+    assert bool((batch["next", "reward"][rel & ~own] == -1).all())
+    # done flags untouched by default
+    assert not bool(batch["next", "terminated"].any())
+    assert torch.equal(batch["next", "done"], batch["next", "truncated"])
+
+
+@pytest.mark.parametrize("storage", ["tensor", "memmap"])
+def test_stored_data_never_modified(storage, tmp_path):
+    """The relabelling updates the sample's tensors in place: they must be copies, never views of the storage."""
+    torch.manual_seed(6)
+    sampler = HindsightSampler(strategy="future", relabel_ratio=0.8)
+    st = LazyTensorStorage(100) if storage == "tensor" else LazyMemmapStorage(100, scratch_dir=tmp_path)
+    rb = TensorDictReplayBuffer(
+        storage=st, sampler=sampler, transform=HindsightRelabel(sampler, REWARD, terminate_on_success=True)
+    )
+    rb.extend(episodes(10, 8))
+    before = rb.storage._storage[: len(rb)].clone()
+    for batch_size in (8, 64, 256):
+        assert bool(rb.sample(batch_size)["relabelled"].any())
+    assert (rb.storage._storage[: len(rb)] == before).all()
+
+
+def test_terminate_on_success():
+    torch.manual_seed(1)
+    _, rb = buffer(terminate_on_success=True)
+    rb.extend(episodes(10, 8))
+    batch = rb.sample()
+    rel = batch["relabelled"].squeeze(-1)
+    success = batch["next", "success"].squeeze(-1)
+    terminated = batch["next", "terminated"].squeeze(-1)
+    truncated = batch["next", "truncated"].squeeze(-1)
+    assert bool((rel & success).any()) and bool((rel & ~success).any())
+    assert torch.equal(terminated[rel], success[rel])
+    assert not bool(terminated[~rel].any())  # as stored
+    assert torch.equal(batch["next", "done"].squeeze(-1), terminated | truncated)
+    assert bool(batch["next", "done"].squeeze(-1)[rel & success & ~truncated].all())
+
+
+def test_callable_reward_without_success_method():
+    torch.manual_seed(2)
+
+    def reward_fn(achieved, desired):
+        return -(achieved - desired).norm(dim=-1, keepdim=True)
+
+    _, rb = buffer(HindsightSampler(strategy="future", relabel_ratio=1.0), capacity=100)
+    rb._transform[0].reward_fn = reward_fn  # swap in the plain callable
+    rb.extend(episodes(3, 8))
+    batch = rb.sample()
+    want = reward_fn(batch["next", "achieved_goal"], batch["desired_goal"])
+    assert torch.equal(batch["next", "reward"], want)
+    assert torch.equal(batch["next", "success"], want == 0)
+    assert bool((want == 0).any()) and bool((want < 0).any())
+
+
+def test_cat_tensors_after_sees_the_new_goal():
+    torch.manual_seed(3)
+    sampler = HindsightSampler(strategy="episode", relabel_ratio=0.8)
+    transform = Compose(
+        HindsightRelabel(sampler, REWARD),
+        CatTensors(["observation", "desired_goal"], "policy_input", del_keys=False, sort=False),
+        CatTensors(
+            [("next", "observation"), ("next", "desired_goal")], ("next", "policy_input"), del_keys=False, sort=False
+        ),
+    )
+    _, rb = buffer(sampler, transform=transform)
+    rb.extend(episodes(10, 8))
+    batch = rb.sample()
+    rel = batch["relabelled"].squeeze(-1)
+    assert bool(rel.any())
+    assert torch.equal(batch["policy_input"][:, -2:], batch["desired_goal"])
+    assert torch.equal(batch["next", "policy_input"][:, -2:], batch["desired_goal"])
+    assert bool((batch["policy_input"][rel, -2:] != FAR).all())
+
+
+def test_goal_keys_subset_and_custom_keys():
+    torch.manual_seed(4)
+    sampler = HindsightSampler(strategy="final", relabel_ratio=1.0)
+    _, rb = buffer(sampler, goal_keys=["desired_goal"], relabelled_key="her")
+    rb.extend(episodes(3, 5))
+    batch = rb.sample()
+    assert bool(batch["her"].all()) and "relabelled" not in batch.keys()
+    assert bool((batch["desired_goal"][:, 1] == 4.5).all())
+    assert bool((batch["next", "desired_goal"] == FAR).all())  # not in goal_keys: untouched
+
+    # a goal entry that is absent is skipped
+    sampler = HindsightSampler(strategy="final", relabel_ratio=1.0)
+    _, rb = buffer(sampler, capacity=100)
+    data = episodes(3, 5)
+    del data["next", "desired_goal"]
+    rb.extend(data)
+    assert bool((rb.sample()["desired_goal"][:, 1] == 4.5).all())
+
+
+# -- a real collector into a buffer that wraps --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("strategy", ["future", "final", "episode"])
+def test_collector_crossgrid_wraparound(strategy):
+    torch.manual_seed(5)
+    env = TransformedEnv(CrossGrid(batch_size=4, horizon=20, seed=0), StepCounter())
+    collector = Collector(env, policy=None, frames_per_batch=40, total_frames=40 * 14)
+    capacity = 150  # 40 rows a batch: the ring wraps mid-batch and mid-trajectory
+    sampler = HindsightSampler(strategy=strategy, relabel_ratio=0.8)
+    _, rb = buffer(sampler, capacity=capacity, batch_size=256)
+    n_checked = 0
+    try:
+        for i, data in enumerate(collector):
+            rb.extend(data.reshape(-1))
+            if i % 3 == 1:  # several batches between some samples: rows overwritten more than once
+                continue
+            stored = rb.storage._storage[: len(rb)]
+            traj = stored["collector", "traj_ids"].reshape(-1)
+            steps = stored["step_count"].reshape(-1)
+            batch = rb.sample()
+            rel = batch["relabelled"].squeeze(-1)
+            assert bool(rel.any())
+            for row, goal in zip(batch["index"][rel].tolist(), batch["desired_goal"][rel], strict=True):
+                same = traj == traj[row]
+                # the goal is the post-action achieved goal of a stored row of the same trajectory
+                match = same & (stored["next", "achieved_goal"] == goal).all(-1)
+                assert bool(match.any()), f"goal {goal.tolist()} not achieved in trajectory {int(traj[row])}"
+                goal_step = steps[match]
+                if strategy == "future":
+                    assert bool((goal_step >= steps[row]).any())
+                elif strategy == "final":
+                    assert bool((goal_step == steps[same].max()).any())
+                n_checked += 1
+            want = REWARD(batch["next", "achieved_goal"][rel], batch["desired_goal"][rel])
+            assert torch.equal(batch["next", "reward"][rel], want)
+            # rows left alone keep the env's reward for the env's goal
+            keep = ~rel
+            env_reward = REWARD(batch["next", "achieved_goal"][keep], batch["desired_goal"][keep])
+            assert torch.equal(batch["next", "reward"][keep], env_reward)
+    finally:
+        collector.shutdown()
+    assert rb.write_count > 3 * capacity and n_checked > 1000
+
+
+# -- bad use ------------------------------------------------------------------------------------------------------
+
+
+def test_not_a_hindsight_sampler():
+    with pytest.raises(TypeError, match="sampler must be a dcg HindsightSampler, got RandomSampler"):
+        HindsightRelabel(RandomSampler(), REWARD)
+
+
+def test_bad_reward_and_goal_keys():
+    with pytest.raises(TypeError, match="reward_fn must be a GoalReward or a callable"):
+        HindsightRelabel(HindsightSampler(), 0.02)
+    with pytest.raises(ValueError, match="goal_keys must name at least one entry"):
+        HindsightRelabel(HindsightSampler(), REWARD, goal_keys=[])
+
+
+def test_without_the_sampler_sample():
+    sampler = HindsightSampler()
+    transform = HindsightRelabel(sampler, REWARD)
+    with pytest.raises(RuntimeError, match="found no hindsight goals"):
+        transform(episodes(2, 4))
+    # in a buffer whose sampler is not its HindsightSampler
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100), sampler=RandomSampler(), transform=transform)
+    rb.extend(episodes(2, 4))
+    with pytest.raises(RuntimeError, match="found no hindsight goals"):
+        rb.sample(8)
+    # the goals of one sample are used once
+    _, rb = buffer(sampler)
+    rb.extend(episodes(2, 4))
+    sampler.sample(rb.storage, 8)
+    transform(rb.storage[torch.arange(8)])
+    with pytest.raises(RuntimeError, match="found no hindsight goals"):
+        transform(rb.storage[torch.arange(8)])
+
+
+def test_not_the_first_transform_batch_mismatch():
+    sampler, rb = buffer()
+    rb.extend(episodes(2, 4))
+    sampler.sample(rb.storage, 8)
+    with pytest.raises(RuntimeError, match="must be the buffer's first transform"):
+        HindsightRelabel(sampler, REWARD)(rb.storage[torch.arange(5)])
+
+
+def test_goal_shape_mismatch():
+    sampler, rb = buffer()
+    rb.extend(episodes(2, 4, goal_dim=3))  # achieved goals [3], desired goals [2]
+    with pytest.raises(ValueError, match=r"shape \(512, 2\) but the hindsight goals .* shape \(512, 3\)"):
+        rb.sample()
+
+
+def test_missing_goal_entries_and_reward():
+    sampler, rb = buffer()
+    data = episodes(2, 4)
+    del data["desired_goal"]
+    del data["next", "desired_goal"]
+    rb.extend(data)
+    with pytest.raises(KeyError, match="found none of the goal entries"):
+        rb.sample()
+    sampler, rb = buffer()
+    data = episodes(2, 4)
+    del data["next", "reward"]
+    rb.extend(data)
+    with pytest.raises(KeyError, match=r"recomputes \('next', 'reward'\)"):
+        rb.sample()
+
+
+def test_batched_sample_rejected():
+    sampler, rb = buffer()
+    rb.extend(episodes(2, 4))
+    with pytest.raises(ValueError, match=r"expects a \[batch\] sample"):
+        HindsightRelabel(sampler, REWARD)(episodes(2, 4).reshape(2, 4))
