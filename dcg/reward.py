@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["GoalReward"]
+__all__ = ["GoalReward", "GoalEnvReward"]
 
 
 class GoalReward:
@@ -63,3 +63,38 @@ class GoalReward:
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(threshold={self.threshold}, squared={self.squared})"
+
+
+class GoalEnvReward:
+    """A gymnasium GoalEnv's own ``compute_reward`` as a dcg goal-reward function (torch in, torch out).
+
+    Use it where dcg takes a ``reward_fn`` (:class:`dcg.transforms.ResetGoal`, :class:`dcg.transforms.HindsightRelabel`,
+    evaluation) so that relabelling and evaluation agree with the env's own reward. Success is ``reward >= 0`` (the
+    sparse ``{-1, 0}`` convention of gymnasium-robotics and dcg's envs).
+
+    Args:
+        env (gymnasium.Env): the env, or any wrapper of it; ``env.unwrapped.compute_reward(achieved, desired, info)``
+            must accept batched numpy arrays (as gymnasium-robotics' and dcg's envs do).
+
+    Examples:
+        >>> import gymnasium, torch
+        >>> import dcg  # registers dcg/CrossGrid-v0
+        >>> from dcg.reward import GoalEnvReward
+        >>> reward_fn = GoalEnvReward(gymnasium.make("dcg/CrossGrid-v0"))
+        >>> reward_fn(torch.zeros(2, 2), torch.tensor([[0.0, 0.1], [0.5, 0.5]]))
+        tensor([[ 0.],
+                [-1.]])
+    """
+
+    def __init__(self, env) -> None:
+        compute = getattr(getattr(env, "unwrapped", env), "compute_reward", None)
+        if compute is None:
+            raise TypeError(f"env must be a gymnasium GoalEnv with compute_reward, got {env!r}.")
+        self._compute = compute
+
+    def __call__(self, achieved: torch.Tensor, desired: torch.Tensor) -> torch.Tensor:
+        reward = self._compute(achieved.detach().cpu().numpy(), desired.detach().cpu().numpy(), None)
+        return torch.as_tensor(reward, dtype=torch.float32, device=achieved.device).reshape(*achieved.shape[:-1], 1)
+
+    def success(self, achieved: torch.Tensor, desired: torch.Tensor) -> torch.Tensor:
+        return self(achieved, desired).squeeze(-1) >= 0

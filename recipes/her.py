@@ -20,21 +20,24 @@ import shutil
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
+import gymnasium
 import torch
 import yaml
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-from torchrl.envs import TransformedEnv
+from torchrl.envs import DoubleToFloat, GymEnv, SerialEnv, TransformedEnv
 from torchrl.modules import MLP, TanhModule, ValueOperator
 from torchrl.objectives import SoftUpdate
 from tqdm import tqdm
 
-from dcg.envs import get_layout, make_grid_env
+from dcg.envs import LAYOUTS, get_layout, make_grid_env
 from dcg.evaluation import coverage, grid_goal_sets
 from dcg.modules import HERExploration, RunningNormalizer, TargetDiscriminator, normalized_input
 from dcg.objectives import HERDDPGLoss
+from dcg.reward import GoalEnvReward
 from dcg.samplers import (
     DirectedHERProposer,
     HindsightSampler,
@@ -90,6 +93,67 @@ def load_config(argv: list[str]) -> dict:
     return cfg
 
 
+def build_task(cfg: dict) -> SimpleNamespace:
+    """The env factory, horizon, reward, targets and evaluation goal sets of ``cfg["env"]``.
+
+    ``crossgrid`` / ``mazegrid``: dcg's batched grid envs; ``n_targets`` training targets drawn from the target region,
+    evaluation on 100 uniform feasible goals ("space") and 50 target-region goals ("target"). Any other value is a
+    gymnasium GoalEnv id (dict observations with ``observation``, ``achieved_goal``, ``desired_goal`` and a vectorised
+    ``compute_reward``), run as a ``SerialEnv`` of ``GymEnv`` with float64 entries cast to float32; its targets come
+    from ``targets_file``: a ``torch.save``d tensor ``[m, goal_dim]`` or a dict with ``train`` and ``validation``
+    tensors (evaluation then covers the validation targets as "target").
+    """
+    if cfg["env"] in LAYOUTS:
+        layout = get_layout(cfg["env"])
+        probe = make_grid_env(layout)
+        return SimpleNamespace(
+            make_base=lambda n, seed: make_grid_env(layout, batch_size=n, seed=seed),
+            horizon=probe.horizon,
+            reward_fn=probe.reward_fn,
+            obs_dim=8,
+            goal_dim=2,
+            action_dim=2,
+            targets=layout.sample_target(cfg["n_targets"], generator=torch.Generator().manual_seed(cfg["seed"])),
+            eval_goals=grid_goal_sets(
+                layout, n_space=cfg["n_eval_space"], n_target=cfg["n_eval_target"], seed=cfg["eval_seed"]
+            ),
+            uniform_proposer=lambda seed: UniformGoalProposer(
+                layout.low, layout.high, goal_dim=2, feasible=layout.is_feasible, seed=seed
+            ),
+        )
+    if not cfg["targets_file"]:
+        raise SystemExit(f"env={cfg['env']} (a gymnasium id) needs targets_file=<torch file of [m, goal_dim] goals>")
+    loaded = torch.load(cfg["targets_file"])
+    train, validation = (loaded["train"], loaded["validation"]) if isinstance(loaded, dict) else (loaded, loaded)
+    gym_env = gymnasium.make(cfg["env"])
+    spec = gym_env.spec
+    horizon = cfg["horizon"] or (spec.max_episode_steps if spec else None) or getattr(gym_env.unwrapped, "horizon", 0)
+    if not horizon:
+        raise SystemExit(f"could not tell the episode length of {cfg['env']}: pass horizon=<steps>")
+    space = gym_env.observation_space
+    low, high = space["desired_goal"].low, space["desired_goal"].high
+
+    def one_env():
+        return TransformedEnv(GymEnv(cfg["env"]), DoubleToFloat())
+
+    def uniform(seed):
+        if not (torch.isfinite(torch.as_tensor(low)).all() and torch.isfinite(torch.as_tensor(high)).all()):
+            raise SystemExit(f"goals=uniform needs a bounded goal space; {cfg['env']}'s is unbounded")
+        return UniformGoalProposer(torch.as_tensor(low).float(), torch.as_tensor(high).float(), seed=seed)
+
+    return SimpleNamespace(
+        make_base=lambda n, seed: SerialEnv(n, one_env),
+        horizon=int(horizon),
+        reward_fn=GoalEnvReward(gym_env),
+        obs_dim=space["observation"].shape[-1],
+        goal_dim=space["desired_goal"].shape[-1],
+        action_dim=gym_env.action_space.shape[-1],
+        targets=train.float(),
+        eval_goals={"target": validation.float()},
+        uniform_proposer=uniform,
+    )
+
+
 def main(argv: list[str]) -> dict:
     cfg = load_config(argv)
     out = Path(cfg["out"])
@@ -101,20 +165,14 @@ def main(argv: list[str]) -> dict:
     torch.set_num_threads(1)
 
     # -- environment, goals and targets ------------------------------------------------------------------------
-    layout = get_layout(cfg["env"])
-    probe = make_grid_env(layout)
-    horizon, reward_fn = probe.horizon, probe.reward_fn
+    task = build_task(cfg)
+    horizon, reward_fn, targets = task.horizon, task.reward_fn, task.targets
     gamma = cfg["gamma"] or 1 - 1 / horizon
-    gen = torch.Generator().manual_seed(cfg["seed"])
-    targets = layout.sample_target(cfg["n_targets"], generator=gen)
-    eval_goals = grid_goal_sets(
-        layout, n_space=cfg["n_eval_space"], n_target=cfg["n_eval_target"], seed=cfg["eval_seed"]
-    )
 
     discriminator = None
     if cfg["goals"] in ("directed", "directed_prio"):
         d = cfg["discriminator"]
-        discriminator = TargetDiscriminator(2, hidden=tuple(d["hidden"]), lr=d["lr"])
+        discriminator = TargetDiscriminator(task.goal_dim, hidden=tuple(d["hidden"]), lr=d["lr"])
         proposer = DirectedHERProposer(
             discriminator,
             targets,
@@ -128,29 +186,33 @@ def main(argv: list[str]) -> dict:
     elif cfg["goals"] == "targets":
         proposer = TargetGoalProposer(targets, seed=cfg["seed"])
     else:
-        proposer = UniformGoalProposer(
-            layout.low, layout.high, goal_dim=2, feasible=layout.is_feasible, seed=cfg["seed"]
-        )
+        proposer = task.uniform_proposer(cfg["seed"])
 
     def make_env(n: int, goal_proposer) -> TransformedEnv:
-        return TransformedEnv(
-            make_grid_env(layout, batch_size=n, seed=cfg["seed"]), ResetGoal(goal_proposer, reward_fn=reward_fn)
-        )
+        return TransformedEnv(task.make_base(n, cfg["seed"]), ResetGoal(goal_proposer, reward_fn=reward_fn))
 
     env = make_env(cfg["n_envs"], proposer)
+    obs_dim, goal_dim = task.obs_dim, task.goal_dim
 
     # -- actor, critic, loss: inputs normalised by running statistics shared by online and target nets ---------
-    obs_norm = RunningNormalizer(8, clip=cfg["clip_obs"])
-    goal_norm = RunningNormalizer(2, clip=cfg["clip_obs"])
+    obs_norm = RunningNormalizer(obs_dim, clip=cfg["clip_obs"])
+    goal_norm = RunningNormalizer(goal_dim, clip=cfg["clip_obs"])
     hidden = cfg["hidden"]
     actor = TensorDictSequential(
         normalized_input([obs_norm, goal_norm]),
-        TensorDictModule(MLP(in_features=10, out_features=2, num_cells=hidden), ["policy_input"], ["param"]),
+        TensorDictModule(
+            MLP(in_features=obs_dim + goal_dim, out_features=task.action_dim, num_cells=hidden),
+            ["policy_input"],
+            ["param"],
+        ),
         TanhModule(in_keys=["param"], out_keys=["action"], spec=env.action_spec_unbatched),
     )
     critic = TensorDictSequential(
         normalized_input([obs_norm, goal_norm]),
-        ValueOperator(MLP(in_features=12, out_features=1, num_cells=hidden), in_keys=["policy_input", "action"]),
+        ValueOperator(
+            MLP(in_features=obs_dim + goal_dim + task.action_dim, out_features=1, num_cells=hidden),
+            in_keys=["policy_input", "action"],
+        ),
     )
     loss = HERDDPGLoss(
         actor,
@@ -200,10 +262,8 @@ def main(argv: list[str]) -> dict:
         rows = []
         if discriminator is not None and cfg["discriminator"]["pretrain_rollouts"] > 0:
             with torch.no_grad():  # pretraining on states of short random rollouts (thesis section 3.3)
-                random_env = make_grid_env(
-                    layout, batch_size=cfg["discriminator"]["pretrain_rollouts"], seed=cfg["seed"]
-                )
-                states = random_env.rollout(horizon // 3)["next", "achieved_goal"].reshape(-1, 2)
+                random_env = task.make_base(cfg["discriminator"]["pretrain_rollouts"], cfg["seed"])
+                states = random_env.rollout(horizon // 3)["next", "achieved_goal"].reshape(-1, goal_dim)
             discriminator.pretrain(states, targets, steps=cfg["discriminator"]["pretrain_steps"])
 
     csv_path = out / "metrics.csv"
@@ -232,8 +292,8 @@ def main(argv: list[str]) -> dict:
 
     def evaluate() -> dict:
         res = {}
-        for name, goals in eval_goals.items():
-            frac, _ = coverage(make_env, actor, goals)
+        for name, goals in task.eval_goals.items():
+            frac, _ = coverage(make_env, actor, goals, max_steps=horizon)
             res[f"coverage_{name}"] = frac
         return res
 
@@ -323,7 +383,7 @@ def main(argv: list[str]) -> dict:
                 for k, v in metrics.items():
                     if isinstance(v, float):
                         wandb_logger.log_scalar(k, v, step=env_steps)
-            bar.set_postfix(target=f"{metrics['coverage_target']:.2f}", space=f"{metrics['coverage_space']:.2f}")
+            bar.set_postfix({k[9:]: f"{v:.2f}" for k, v in metrics.items() if k.startswith("coverage_")})
         if done_cycle % cfg["checkpoint_every"] == 0 or done_cycle == cfg["cycles"]:
             save_checkpoint(done_cycle)
         bar.update(1)

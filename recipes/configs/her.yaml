@@ -1,6 +1,8 @@
 # DDPG + HER (OpenAI baselines defaults, shared/REFERENCE.md section 5) with a choice of initial-goal proposer.
 # Override any entry on the command line: python recipes/her.py goals=targets seed=3 cycles=50
-env: crossgrid          # crossgrid | mazegrid
+env: crossgrid          # crossgrid | mazegrid | a gymnasium GoalEnv id (then give targets_file)
+targets_file: null      # gymnasium ids: torch file of a [m, goal_dim] tensor or {train: ..., validation: ...}
+horizon: null           # gymnasium ids: episode length, default the env spec's max_episode_steps
 goals: directed         # uniform | targets | l2 | directed | directed_prio
 seed: 0
 out: null               # default: results/her/<env>_<goals>_s<seed>

@@ -113,3 +113,19 @@ def test_sweep_and_plot(tmp_path):
     assert (docs / "crossgrid_initial_goals.png").exists()
     table = (docs / "crossgrid_table.md").read_text()
     assert "| directed | 2 |" in table and "| targets | 2 |" in table
+
+
+def test_her_recipe_on_a_gymnasium_goal_env(tmp_path):
+    her = load("her")
+    targets = tmp_path / "targets.pt"
+    torch.save({"train": torch.tensor([[0.95, 0.0], [0.92, 0.1]]), "validation": torch.tensor([[0.0, 0.05]])}, targets)
+    out = tmp_path / "gym"
+    her.main(
+        ["env=dcg/CrossGrid-v0", f"targets_file={targets}", "goals=l2", "cycles=2", "n_envs=2", f"out={out}", *TINY]
+    )
+    rows = metrics(out)
+    assert [int(r["env_steps"]) for r in rows] == [450, 900]  # 3 envs x 150 steps per cycle
+    assert rows[0]["coverage_space"] == ""  # gymnasium ids are evaluated on their validation targets only
+    assert 0.0 <= float(rows[-1]["coverage_target"]) <= 1.0
+    with pytest.raises(SystemExit, match="needs targets_file"):
+        her.main(["env=dcg/CrossGrid-v0", f"out={tmp_path / 'none'}", *TINY])
