@@ -1,8 +1,9 @@
 """Plots and a table from a sweep of recipes/her.py runs (thesis Figures 4.9, 4.10, 4.11).
 
-    python recipes/plot_her.py root=results/her env=crossgrid out=docs/results
+    python recipes/plot_her.py root=results/her env=crossgrid out=docs/results [max_steps=60000]
 
-Reads ``<root>/<env>_<method>_s<seed>/metrics.csv``; writes ``<out>/<env>_coverage.png`` (whole-space and target
+Reads ``<root>/<env>_<method>_s<seed>/metrics.csv`` (up to ``max_steps`` env steps; runs shorter than their method's
+longest are left out); writes ``<out>/<env>_coverage.png`` (whole-space and target
 coverage, mean and 95% confidence interval over seeds), ``<out>/<env>_initial_goals.png`` (the initial goals of one
 Directed HER run over time) and ``<out>/<env>_table.md`` (env steps to 50% and 90% target coverage), and prints the
 table.
@@ -22,11 +23,11 @@ from dcg.plotting import mean_ci, plot_curves, plot_goal_snapshots, steps_to_thr
 ORDER = ("directed", "directed_prio", "targets", "uniform", "l2")
 
 
-def load_runs(root: Path, env: str) -> dict[str, list[dict[str, torch.Tensor]]]:
+def load_runs(root: Path, env: str, max_steps: float = float("inf")) -> dict[str, list[dict[str, torch.Tensor]]]:
     runs = defaultdict(list)
     for path in sorted(root.glob(f"{env}_*_s*/metrics.csv")):
         match = re.fullmatch(rf"{env}_(.+)_s(\d+)", path.parent.name)
-        rows = list(csv.DictReader(path.open()))
+        rows = [r for r in csv.DictReader(path.open()) if float(r["env_steps"]) <= max_steps]
         if match and rows:
             cols = {
                 k: torch.tensor([float(r[k]) for r in rows]) for k in ("env_steps", "coverage_space", "coverage_target")
@@ -35,12 +36,16 @@ def load_runs(root: Path, env: str) -> dict[str, list[dict[str, torch.Tensor]]]:
     return dict(sorted(runs.items(), key=lambda kv: ORDER.index(kv[0]) if kv[0] in ORDER else len(ORDER)))
 
 
-def common_curves(runs: dict, key: str) -> dict[str, tuple[torch.Tensor, torch.Tensor]]:
-    curves = {}
-    for method, seeds in runs.items():
-        n = min(len(r["env_steps"]) for r in seeds)  # runs still in progress: the part all seeds have
-        curves[method] = (seeds[0]["env_steps"][:n], torch.stack([r[key][:n] for r in seeds]))
-    return curves
+def complete_runs(runs: dict) -> dict:
+    """Per method, the runs as long as its longest one (runs still in progress are left out)."""
+    return {
+        m: [r for r in seeds if len(r["env_steps"]) == max(len(x["env_steps"]) for x in seeds)]
+        for m, seeds in runs.items()
+    }
+
+
+def curves_of(runs: dict, key: str) -> dict[str, tuple[torch.Tensor, torch.Tensor]]:
+    return {m: (seeds[0]["env_steps"], torch.stack([r[key] for r in seeds])) for m, seeds in runs.items()}
 
 
 def main(argv: list[str]) -> None:
@@ -48,14 +53,14 @@ def main(argv: list[str]) -> None:
     root, env = Path(args.get("root", "results/her")), args.get("env", "crossgrid")
     out = Path(args.get("out", "docs/results"))
     out.mkdir(parents=True, exist_ok=True)
-    runs = load_runs(root, env)
+    runs = complete_runs(load_runs(root, env, float(args.get("max_steps", "inf"))))
     if not runs:
         raise SystemExit(f"no runs found under {root} for env {env!r}")
 
     fig = Figure(figsize=(10, 4))
     ax_space, ax_target = fig.subplots(1, 2)
-    plot_curves(common_curves(runs, "coverage_space"), ax_space, ylabel="whole-space coverage", title=env)
-    plot_curves(common_curves(runs, "coverage_target"), ax_target, ylabel="target coverage", title=env)
+    plot_curves(curves_of(runs, "coverage_space"), ax_space, ylabel="whole-space coverage", title=env)
+    plot_curves(curves_of(runs, "coverage_target"), ax_target, ylabel="target coverage", title=env)
     fig.tight_layout()
     fig.savefig(out / f"{env}_coverage.png", dpi=120)
 
