@@ -65,8 +65,9 @@ def main(argv: list[str]) -> None:
     fig.savefig(out / f"{env}_coverage.png", dpi=120)
 
     lines = [
-        "| method | seeds | env steps to 50% target coverage | reached | env steps to 90% | reached |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| method | seeds | env steps to 50% target coverage | reached | env steps to 90% | reached "
+        "| final target coverage | final whole-space coverage |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for method, seeds in runs.items():
         cells = []
@@ -76,8 +77,16 @@ def main(argv: list[str]) -> None:
             mean, half = mean_ci(steps)
             text = "never" if reached == 0 else f"{mean:,.0f} ± {half:,.0f}" if reached > 1 else f"{mean:,.0f}"
             cells += [text, f"{reached}/{len(seeds)}"]
+        for key in ("coverage_target", "coverage_space"):
+            final = torch.stack([r[key][-1] for r in seeds])
+            mean, half = mean_ci(final)
+            cells.append("n/a" if torch.isnan(mean) else f"{mean:.2f} ± {half:.2f}")
         lines.append(f"| {method} | {len(seeds)} | " + " | ".join(cells) + " |")
-    table = "\n".join(lines) + "\n\n(mean ± 95% CI over the seeds that reached the threshold)\n"
+    last = int(next(iter(runs.values()))[0]["env_steps"][-1])
+    table = "\n".join(lines) + (
+        f"\n\nEnv steps: mean ± 95% CI over the seeds that reached the threshold; final coverage: at {last:,} env "
+        "steps, mean ± 95% CI over all seeds.\n"
+    )
     (out / f"{env}_table.md").write_text(table)
     print(table)
 

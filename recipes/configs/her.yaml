@@ -17,6 +17,7 @@ relabel: {strategy: future, k: 4}
 
 # networks and optimisation
 hidden: [256, 256, 256]
+activation: relu        # relu | tanh
 lr_actor: 0.001
 lr_critic: 0.001
 polyak: 0.9987          # target = polyak * target + (1 - polyak) * online after every update (0.9987^40 = 0.95:

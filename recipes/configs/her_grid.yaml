@@ -3,6 +3,8 @@
 # with baselines' defaults whole-space coverage stayed at 0.05-0.2; with these it reached 0.65 and target coverage 1.0.
 base: her.yaml
 hidden: [64, 64]        # 2-D goals: small nets, about 3x more updates per second than 3 x 256
+activation: tanh        # what the runs in docs/results.md used (torchrl MLP's default); baselines uses relu
+buffer_size: 200000     # a run stores at most 90,000 transitions; checkpoints dump the whole storage
 updates: 200            # per cycle of 10 episodes (1500 steps)
 gamma: 0.98             # baselines' value for 50-step tasks; 1 - 1/150 bootstraps too slowly at this budget
 polyak: 0.995           # after every update; 0.9987 left the critic's values near 0 for thousands of updates

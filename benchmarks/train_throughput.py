@@ -1,0 +1,709 @@
+"""DDPG + HER training throughput: dcg's training loop against plain torch and Stable-Baselines3, in one run.
+
+Settings are those of ``recipes/configs/her.yaml`` (OpenAI baselines' HER defaults) with ``goals=uniform``:
+CrossGrid, ``n_envs`` episodes of 150 steps collected in parallel per cycle, then ``updates`` gradient steps of
+batch 256, actor and critic 3 x 256 ReLU (``recipes/her.py`` leaves torchrl's ``MLP`` at its default activation,
+Tanh; ``--activation tanh`` measures that), ``future`` relabelling with ``k = 4``, Adam, soft target update after
+every update; one CPU thread (``torch.set_num_threads(1)``). Measured, in interleaved rounds (so a busy spell of
+the shared machine hits every peer alike):
+
+1. ``dcg loop``: the loop of ``recipes/her.py``, rebuilt from the same dcg pieces the same way (a TorchRL
+   ``Collector`` over ``TransformedEnv(make_grid_env(layout, batch_size=n), ResetGoal(proposer, reward_fn))``, a
+   ``TensorDictReplayBuffer`` with ``HindsightSampler`` + ``HindsightRelabel``, ``HERDDPGLoss``, ``SoftUpdate``,
+   the coverage evaluation every ``eval_every`` cycles and its metrics row). Reported: env steps/s, updates/s and
+   where the wall time goes: gradient updates (buffer sample + loss + backward + optimiser steps + soft update)
+   against collection, bookkeeping (trajectory ids, proposer, normalisers, buffer extend and the sampler's
+   processing of the written rows, which it otherwise does lazily inside the next sample) and evaluation + logging.
+   Checkpointing is timed once on its own (full run only), not in the fraction. The full run adds two settings:
+   2 episodes per cycle (40 updates), and baselines' ratio of updates to collector steps (40 updates per cycle of
+   2 x 50-step episodes, so 120 updates per 150-step cycle). The script also checks that collection is batched (one
+   base-env ``_step`` call per time step for all envs).
+2. ``floor``: the same actor and critic (same normalisation, tanh head, clipped TD(0) target, action penalty,
+   target nets, Adam, polyak) in plain torch on pre-generated random tensors: no TorchRL, no tensordict. Against
+   it: ``dcg update`` (``HERDDPGLoss`` + backward + steps + ``SoftUpdate`` on batches pre-sampled from the dcg
+   buffer) and ``dcg update+sample`` (with ``buffer.sample()``, as in the loop); plus a what-if, the dcg update with
+   two overheads removed (see :func:`what_if`), to show what they cost.
+3. ``sb3``: Stable-Baselines3's ``DDPG`` + ``HerReplayBuffer`` (``future``, ``n_sampled_goal=4``) on the
+   registered gymnasium env ``dcg/CrossGrid-v0`` in a ``DummyVecEnv`` of ``n_envs`` copies, ``net_arch`` 3 x 256,
+   batch 256, ``train_freq=(150, "step")`` (one episode per env) and ``gradient_steps=updates``: the same updates per
+   env step. ``model.learn`` is timed for whole cycles after a warm-up past ``learning_starts``; gradient steps are
+   counted from ``model._n_updates``; the time inside ``model.train`` is recorded too.
+
+Denormals: after about 600 updates a quarter of Adam's first-moment entries of the dcg nets (dead ReLU units, zero
+gradients, decaying by 0.9 per step) are subnormal floats, and the update slows by up to about 15 %; the floor, trained
+on random tensors, never gets there. So that this training-state effect does not pollute the comparisons, the script
+calls ``torch.set_flush_denormal(True)`` for every peer (values below 1.2e-38 become 0); ``--keep-denormals``
+measures without it, as ``recipes/her.py`` runs.
+
+Prints the figures, then one line per ratio (containing "ratio" and the peer's name) with its goal: at least 80 %
+of the dcg loop's wall time in gradient updates, a dcg update within 1.2x of the floor's time, and dcg's loop at
+least 1.5x SB3's updates per second.
+
+Usage (from the repository root; the SB3 peer needs ``pip install stable-baselines3==2.9.2``, skipped if absent)::
+
+    python benchmarks/train_throughput.py [--quick] [--rounds R] [--n-envs N] [--activation relu|tanh]
+        [--keep-denormals] [--profile]
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import cProfile
+import csv
+import importlib.util
+import io
+import os
+import platform
+import pstats
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+import yaml
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.envs import TransformedEnv
+from torchrl.modules import MLP, TanhModule, ValueOperator
+from torchrl.objectives import SoftUpdate
+
+import dcg  # noqa: F401  (registers dcg/CrossGrid-v0)
+from dcg.envs import get_layout, make_grid_env
+from dcg.evaluation import coverage, grid_goal_sets
+from dcg.modules import HERExploration, RunningNormalizer, normalized_input
+from dcg.objectives import HERDDPGLoss
+from dcg.samplers import HindsightSampler, UniformGoalProposer
+from dcg.transforms import HindsightRelabel, ResetGoal
+
+CONFIG = Path(__file__).resolve().parents[1] / "recipes" / "configs" / "her.yaml"
+ENV = "crossgrid"
+GYM_ID = "dcg/CrossGrid-v0"
+GOALS = {"fraction": 0.80, "floor": 1.2, "sb3": 1.5}
+
+
+def now() -> float:
+    return time.perf_counter()
+
+
+# -- 1. dcg, as recipes/her.py builds and runs it ------------------------------------------------------------------
+@dataclass
+class DCG:
+    """The pieces of recipes/her.py (goals=uniform), built the same way, and the loop's time accounts."""
+
+    cfg: dict
+    n_envs: int
+    seed: int = 0
+    activation: type[nn.Module] = nn.ReLU
+    times: dict = field(default_factory=lambda: {k: 0.0 for k in ("collect", "bookkeep", "sample", "learn", "eval")})
+    cycles: int = 0
+    updates: int = 0
+    env_steps: int = 0
+
+    def __post_init__(self) -> None:
+        cfg = self.cfg
+        torch.manual_seed(self.seed)
+        layout = self.layout = get_layout(ENV)
+        probe = make_grid_env(layout)
+        self.horizon, reward_fn = probe.horizon, probe.reward_fn
+        gamma = self.gamma = cfg["gamma"] or 1 - 1 / self.horizon
+        self.eval_goals = grid_goal_sets(
+            layout, n_space=cfg["n_eval_space"], n_target=cfg["n_eval_target"], seed=cfg["eval_seed"]
+        )
+        self.proposer = UniformGoalProposer(
+            layout.low, layout.high, goal_dim=2, feasible=layout.is_feasible, seed=self.seed
+        )
+
+        def make_env(n: int, goal_proposer) -> TransformedEnv:
+            return TransformedEnv(
+                make_grid_env(layout, batch_size=n, seed=self.seed), ResetGoal(goal_proposer, reward_fn=reward_fn)
+            )
+
+        self.make_env = make_env
+        env = self.env = make_env(self.n_envs, self.proposer)
+        self.obs_norm = RunningNormalizer(8, clip=cfg["clip_obs"])
+        self.goal_norm = RunningNormalizer(2, clip=cfg["clip_obs"])
+        hidden = cfg["hidden"]
+        self.actor = TensorDictSequential(
+            normalized_input([self.obs_norm, self.goal_norm]),
+            TensorDictModule(
+                MLP(in_features=10, out_features=2, num_cells=hidden, activation_class=self.activation),
+                ["policy_input"],
+                ["param"],
+            ),
+            TanhModule(in_keys=["param"], out_keys=["action"], spec=env.action_spec_unbatched),
+        )
+        self.critic = TensorDictSequential(
+            normalized_input([self.obs_norm, self.goal_norm]),
+            ValueOperator(
+                MLP(in_features=12, out_features=1, num_cells=hidden, activation_class=self.activation),
+                in_keys=["policy_input", "action"],
+            ),
+        )
+        self.loss = HERDDPGLoss(
+            self.actor,
+            self.critic,
+            target_clip=(-1 / (1 - gamma), 0.0),
+            action_l2=cfg["action_l2"],
+            delay_actor=True,
+            delay_value=True,
+        )
+        self.loss.make_value_estimator(gamma=gamma)
+        self.optim_actor = torch.optim.Adam(self.loss.actor_network_params.parameters(), lr=cfg["lr_actor"])
+        self.optim_critic = torch.optim.Adam(self.loss.value_network_params.parameters(), lr=cfg["lr_critic"])
+        self.target_update = SoftUpdate(self.loss, eps=cfg["polyak"])
+        explore = TensorDictSequential(
+            self.actor, HERExploration(noise_std=cfg["noise_std"], random_prob=cfg["random_prob"])
+        )
+        self.sampler = HindsightSampler(strategy=cfg["relabel"]["strategy"], k=cfg["relabel"]["k"])
+        self.buffer = TensorDictReplayBuffer(
+            storage=LazyTensorStorage(cfg["buffer_size"]),
+            sampler=self.sampler,
+            transform=HindsightRelabel(self.sampler, reward_fn),
+            batch_size=cfg["batch_size"],
+        )
+        frames = self.n_envs * self.horizon
+        self.collector = Collector(
+            env,
+            explore,
+            frames_per_batch=frames,
+            total_frames=frames * 100_000,
+            reset_at_each_iter=True,
+            auto_register_policy_transforms=False,
+        )
+        self.batches = iter(self.collector)
+        self.out = Path(tempfile.mkdtemp(prefix="dcg_train_throughput_"))
+        self.fields = ["cycle", "env_steps", "updates", "wall_s", "coverage_space", "coverage_target"]
+        self.fields += ["train_success", "loss_actor", "loss_critic", "relabelled"]
+        with (self.out / "metrics.csv").open("w", newline="") as f:
+            csv.DictWriter(f, fieldnames=self.fields).writeheader()
+        self.t_start = now()
+
+    def update(self, batch) -> dict:
+        """One gradient update on a sampled batch, exactly as recipes/her.py does it."""
+        losses = self.loss(batch)
+        self.optim_actor.zero_grad()
+        self.optim_critic.zero_grad()
+        (losses["loss_actor"] + losses["loss_value"]).backward()
+        self.optim_actor.step()
+        self.optim_critic.step()
+        self.target_update.step()
+        return losses
+
+    def cycle(self) -> None:
+        """One cycle of recipes/her.py's loop (no checkpoint), each part added to ``self.times``."""
+        cfg, t = self.cfg, self.times
+        t0 = now()
+        data = next(self.batches)
+        t1 = now()
+        next_traj_id = int(data["collector", "traj_ids"].max()) + 1  # noqa: F841  (the recipe keeps it for resumes)
+        _ = data["desired_goal"][:, 0].clone()  # the recipe's initial_goals record
+        self.proposer.observe(data)
+        self.obs_norm.update(data["observation"])
+        self.goal_norm.update(torch.cat([data["desired_goal"], data["next", "achieved_goal"]]))
+        self.buffer.extend(data.reshape(-1))
+        # the sampler processes written rows lazily at the next sample: do it here, so that it counts as bookkeeping
+        self.sampler._process_pending(self.buffer._storage)
+        t2 = now()
+        t_sample = 0.0
+        for _ in range(cfg["updates"]):
+            ts = now()
+            batch = self.buffer.sample()
+            t_sample += now() - ts
+            losses = self.update(batch)
+        t3 = now()
+        self.cycles += 1
+        self.updates += cfg["updates"]
+        self.env_steps += data.numel()
+        if self.cycles % cfg["eval_every"] == 0:
+            metrics = {
+                "cycle": self.cycles,
+                "env_steps": self.env_steps,
+                "updates": self.updates,
+                "wall_s": round(now() - self.t_start, 2),
+            }
+            for name, goals in self.eval_goals.items():
+                metrics[f"coverage_{name}"] = coverage(self.make_env, self.actor, goals)[0]
+            metrics |= {
+                "train_success": data["next", "success"].any(-2).float().mean().item(),
+                "loss_actor": losses["loss_actor"].item(),
+                "loss_critic": losses["loss_value"].item(),
+                "relabelled": batch["relabelled"].float().mean().item(),
+            }
+            with (self.out / "metrics.csv").open("a", newline="") as f:
+                csv.DictWriter(f, fieldnames=self.fields).writerow(metrics)
+        t4 = now()
+        t["collect"] += t1 - t0
+        t["bookkeep"] += t2 - t1
+        t["sample"] += t_sample
+        t["learn"] += t3 - t2 - t_sample
+        t["eval"] += t4 - t3
+
+    def reset_times(self) -> None:
+        self.times = {k: 0.0 for k in self.times}
+        self.cycles_timed0, self.updates_timed0, self.steps_timed0 = self.cycles, self.updates, self.env_steps
+
+    def checkpoint_seconds(self) -> float:
+        """The time of the recipe's save_checkpoint (buffer.dumps + torch.save of the state)."""
+        tmp = self.out / "checkpoint.tmp"
+        t0 = now()
+        tmp.mkdir(exist_ok=True)
+        self.buffer.dumps(tmp / "buffer")
+        state = {
+            "loss": self.loss.state_dict(),
+            "optim_actor": self.optim_actor.state_dict(),
+            "optim_critic": self.optim_critic.state_dict(),
+            "obs_norm": self.obs_norm.state_dict(),
+            "goal_norm": self.goal_norm.state_dict(),
+            "proposer": self.proposer.state_dict(),
+            "torch_rng": torch.get_rng_state(),
+        }
+        torch.save(state, tmp / "state.pt")
+        elapsed = now() - t0
+        shutil.rmtree(tmp)
+        return elapsed
+
+    def close(self) -> None:
+        self.collector.shutdown()
+        shutil.rmtree(self.out, ignore_errors=True)
+
+
+def count_env_steps(d: DCG) -> tuple[int, int]:
+    """(base-env ``_step`` calls, frames) during one collector batch: one call per time step means batched envs."""
+    base = d.env.base_env
+    calls = [0]
+    original = base._step
+
+    def counted(tensordict):
+        calls[0] += 1
+        return original(tensordict)
+
+    base._step = counted
+    try:
+        data = next(d.batches)
+    finally:
+        del base._step
+    d.buffer.extend(data.reshape(-1))  # keep the data (ids stay consistent)
+    d.env_steps += data.numel()
+    return calls[0], data.numel()
+
+
+# -- 2. the floor: the same nets and losses in plain torch ----------------------------------------------------------
+def _mlp(n_in: int, n_out: int, hidden: list[int], activation: type[nn.Module]) -> nn.Sequential:
+    sizes = [n_in, *hidden]
+    layers: list[nn.Module] = []
+    for a, b in zip(sizes[:-1], sizes[1:], strict=True):
+        layers += [nn.Linear(a, b), activation()]
+    return nn.Sequential(*layers, nn.Linear(sizes[-1], n_out))
+
+
+def _forward_detached(net: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
+    """``net(x)`` with detached parameters: gradients reach ``x`` but not the net (the actor loss's critic)."""
+    for layer in net:
+        x = F.linear(x, layer.weight.detach(), layer.bias.detach()) if isinstance(layer, nn.Linear) else layer(x)
+    return x
+
+
+class Floor:
+    """DDPG as HER runs it, in plain torch: what dcg's update computes, without TorchRL or tensordict."""
+
+    def __init__(self, d: DCG) -> None:
+        cfg = d.cfg
+        torch.manual_seed(1)
+        self.actor = _mlp(10, 2, cfg["hidden"], d.activation)
+        self.critic = _mlp(12, 1, cfg["hidden"], d.activation)
+        self.actor_target, self.critic_target = copy.deepcopy(self.actor), copy.deepcopy(self.critic)
+        for p in [*self.actor_target.parameters(), *self.critic_target.parameters()]:
+            p.requires_grad_(False)
+        self.optim_actor = torch.optim.Adam(self.actor.parameters(), lr=cfg["lr_actor"])
+        self.optim_critic = torch.optim.Adam(self.critic.parameters(), lr=cfg["lr_critic"])
+        self.online = [*self.actor.parameters(), *self.critic.parameters()]
+        self.target = [*self.actor_target.parameters(), *self.critic_target.parameters()]
+        self.tau = 1 - cfg["polyak"]
+        self.gamma, self.low, self.high = d.gamma, -1 / (1 - d.gamma), 0.0
+        self.action_l2, self.clip = cfg["action_l2"], cfg["clip_obs"]
+        self.stats = (d.obs_norm.mean, d.obs_norm.std, d.goal_norm.mean, d.goal_norm.std)
+        batch = cfg["batch_size"]
+        gen = torch.Generator().manual_seed(2)
+        self.batches = [
+            (
+                torch.randn(batch, 8, generator=gen),  # observation
+                torch.rand(batch, 2, generator=gen) * 2 - 1,  # desired goal
+                torch.rand(batch, 2, generator=gen) * 2 - 1,  # action
+                torch.randn(batch, 8, generator=gen),  # next observation
+                -(torch.rand(batch, 1, generator=gen) < 0.7).float(),  # reward
+                torch.zeros(batch, 1, dtype=torch.bool),  # terminated
+            )
+            for _ in range(16)
+        ]
+        self.i = 0
+
+    def policy_input(self, obs: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        om, os_, gm, gs = self.stats
+        return torch.cat(
+            [((obs - om) / os_).clamp(-self.clip, self.clip), ((goal - gm) / gs).clamp(-self.clip, self.clip)], -1
+        )
+
+    def update(self) -> None:
+        obs, goal, action, next_obs, reward, terminated = self.batches[self.i % len(self.batches)]
+        self.i += 1
+        x, next_x = self.policy_input(obs, goal), self.policy_input(next_obs, goal)
+        with torch.no_grad():
+            next_action = self.actor_target(next_x).tanh()
+            next_q = self.critic_target(torch.cat([next_x, next_action], -1))
+            target = (reward + self.gamma * (~terminated).float() * next_q).clamp(self.low, self.high)
+        q = self.critic(torch.cat([x, action], -1))
+        loss_value = (q - target).pow(2).mean()
+        pi = self.actor(x).tanh()
+        q_pi = _forward_detached(self.critic, torch.cat([x, pi], -1))
+        loss_actor = -q_pi.mean() + self.action_l2 * pi.pow(2).mean()
+        self.optim_actor.zero_grad()
+        self.optim_critic.zero_grad()
+        (loss_actor + loss_value).backward()
+        self.optim_actor.step()
+        self.optim_critic.step()
+        with torch.no_grad():
+            torch._foreach_lerp_(self.target, self.online, self.tau)
+
+
+# -- 3. Stable-Baselines3 -----------------------------------------------------------------------------------------
+class SB3:
+    """SB3 DDPG + HerReplayBuffer on dcg/CrossGrid-v0 with the dcg loop's settings; ``learn`` timed by cycles."""
+
+    def __init__(self, d: DCG, warmup_cycles: int) -> None:
+        import numpy as np
+        from stable_baselines3 import DDPG, HerReplayBuffer
+        from stable_baselines3.common.env_util import make_vec_env
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        cfg = d.cfg
+        self.frames = d.n_envs * d.horizon
+        # DummyVecEnv of Monitor(GridGoalEnv); make_vec_env asks for render_mode="rgb_array" unless told otherwise,
+        # which GridGoalEnv refuses with a ValueError (SB3 only falls back on a TypeError)
+        venv = make_vec_env(GYM_ID, n_envs=d.n_envs, seed=d.seed, env_kwargs={"render_mode": None})
+        self.model = DDPG(
+            "MultiInputPolicy",
+            venv,
+            learning_rate=cfg["lr_actor"],
+            buffer_size=cfg["buffer_size"],
+            learning_starts=self.frames - 1,  # train from the first cycle on, as dcg does
+            batch_size=cfg["batch_size"],
+            tau=1 - cfg["polyak"],
+            gamma=d.gamma,
+            train_freq=(d.horizon, "step"),  # vec-env steps: one episode of each env
+            gradient_steps=cfg["updates"],
+            action_noise=NormalActionNoise(np.zeros(2), cfg["noise_std"] * np.ones(2)),
+            replay_buffer_class=HerReplayBuffer,
+            replay_buffer_kwargs={
+                "n_sampled_goal": cfg["relabel"]["k"],
+                "goal_selection_strategy": cfg["relabel"]["strategy"],
+            },
+            policy_kwargs={"net_arch": list(cfg["hidden"]), "activation_fn": d.activation},
+            device="cpu",
+            seed=d.seed,
+            verbose=0,
+        )
+        self.train_s = 0.0
+        train = self.model.train
+
+        def timed_train(*args, **kwargs):
+            t0 = now()
+            train(*args, **kwargs)
+            self.train_s += now() - t0
+
+        self.model.train = timed_train
+        self.model.learn(total_timesteps=warmup_cycles * self.frames)
+
+    def run(self, cycles: int) -> tuple[float, int, float, int]:
+        """(wall s, gradient steps, s inside train, env steps) of ``learn`` over ``cycles`` cycles."""
+        n0, s0, train0 = self.model._n_updates, self.model.num_timesteps, self.train_s
+        t0 = now()
+        self.model.learn(total_timesteps=cycles * self.frames, reset_num_timesteps=False)
+        wall = now() - t0
+        return wall, self.model._n_updates - n0, self.train_s - train0, self.model.num_timesteps - s0
+
+
+# -- the run --------------------------------------------------------------------------------------------------------
+def time_updates(fn, n: int) -> float:
+    t0 = now()
+    for _ in range(n):
+        fn()
+    return (now() - t0) / n
+
+
+def what_if(d: DCG, batches: list):
+    """dcg's update with the two fixes measured as a what-if (None if pandas is installed): the soft update as one
+    ``torch._foreach_lerp_`` over cached parameter lists instead of ``SoftUpdate`` (which rebuilds locked
+    ``.data`` tensordicts every call), and ``sys.modules["pandas"] = None`` during the call, which turns tensordict's
+    ``importlib.util.find_spec("pandas")``, run by ``TensorDict.from_any`` for every output a ``TensorDictModule``
+    writes, from a search of ``sys.path`` into a dict lookup (only valid where pandas is not installed)."""
+    if importlib.util.find_spec("pandas") is not None:
+        return None
+    loss = d.loss
+    online = [p.data for td in (loss.actor_network_params, loss.value_network_params) for p in td.values(True, True)]
+    target = [
+        p.data
+        for td in (loss.target_actor_network_params, loss.target_value_network_params)
+        for p in td.values(True, True)
+    ]
+    tau, i = 1 - d.cfg["polyak"], [0]
+
+    def update() -> None:
+        batch = batches[i[0] % len(batches)]
+        i[0] += 1
+        sys.modules["pandas"] = None
+        try:
+            losses = loss(batch)
+            d.optim_actor.zero_grad()
+            d.optim_critic.zero_grad()
+            (losses["loss_actor"] + losses["loss_value"]).backward()
+            d.optim_actor.step()
+            d.optim_critic.step()
+            torch._foreach_lerp_(target, online, tau)
+        finally:
+            del sys.modules["pandas"]
+
+    return update
+
+
+def micro(fns: dict, n: int, chunk: int = 4) -> dict[str, float]:
+    """ms per call of each function: chunks of ``chunk`` calls, interleaved over the functions; median chunk."""
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(n // chunk):
+        for key, fn in fns.items():
+            times[key].append(time_updates(fn, chunk))
+    return {k: 1e3 * statistics.median(v) for k, v in times.items()}
+
+
+def profile_dcg_update(d: DCG, batches: list, n: int) -> None:
+    prof = cProfile.Profile()
+    prof.enable()
+    for i in range(n):
+        d.update(batches[i % len(batches)])
+    prof.disable()
+    for sort in ("tottime", "cumulative"):
+        s = io.StringIO()
+        pstats.Stats(prof, stream=s).sort_stats(sort).print_stats(30)
+        print(f"--- cProfile of {n} dcg updates on pre-sampled batches, by {sort} ---")
+        print(s.getvalue())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="1 round, the recipe's setting only (about 30 s)")
+    parser.add_argument("--rounds", type=int, default=None, help="interleaved rounds (default 3, quick 1)")
+    parser.add_argument("--n-envs", type=int, default=None, help="episodes per cycle (default: her.yaml's n_envs)")
+    parser.add_argument(
+        "--activation",
+        choices=("relu", "tanh"),
+        default="relu",
+        help="hidden activation of every peer (default relu; recipes/her.py gets tanh, torchrl MLP's default)",
+    )
+    parser.add_argument(
+        "--keep-denormals",
+        action="store_true",
+        help="do not call torch.set_flush_denormal(True) (recipes/her.py does not; see the module docstring)",
+    )
+    parser.add_argument("--profile", action="store_true", help="cProfile the dcg update at the end")
+    args = parser.parse_args()
+    quick = args.quick
+    rounds = args.rounds or (1 if quick else 3)
+    torch.set_num_threads(1)
+    if not args.keep_denormals:
+        torch.set_flush_denormal(True)
+    activation = {"relu": nn.ReLU, "tanh": nn.Tanh}[args.activation]
+    cfg = yaml.safe_load(CONFIG.read_text())
+    n_envs = args.n_envs or cfg["n_envs"]
+    updates = cfg["updates"]
+    cycles_per_round = cfg["eval_every"]  # one evaluation per round, as in the recipe's loop
+    micro_n = 20 if quick else 60
+    # (label, n_envs, updates per cycle): the recipe's config, then (full run) the brief's 2 episodes per cycle and
+    # baselines' ratio of updates to collector steps (40 updates per 2 x 50-step episodes: 120 per 150-step cycle)
+    settings = [(f"recipe ({n_envs} envs, {updates} updates)", n_envs, updates)]
+    if not quick:
+        settings += [(f"2 envs, {updates} updates", 2, updates)] if n_envs != 2 else []
+        settings += [(f"baselines' ratio ({n_envs} envs, {3 * updates} updates)", n_envs, 3 * updates)]
+
+    try:
+        import stable_baselines3
+
+        sb3_version = stable_baselines3.__version__
+    except ImportError:
+        sb3_version = None
+    print(
+        f"train_throughput: {ENV}, goals uniform, {n_envs} envs x 150 steps then {updates} updates per cycle "
+        f"(recipes/configs/her.yaml), batch {cfg['batch_size']}, actor/critic {cfg['hidden']} {args.activation}, "
+        f"future k={cfg['relabel']['k']}, buffer {cfg['buffer_size']:,}, eval every {cfg['eval_every']} cycles; "
+        f"{rounds} round(s) of {cycles_per_round} cycles per loop; 1 thread; flush denormals "
+        f"{'off' if args.keep_denormals else 'on'}; torch {torch.__version__}, "
+        f"sb3 {sb3_version}, {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"load {os.getloadavg()[0]:.1f}"
+    )
+    if sb3_version is None:
+        print("  (stable-baselines3 not installed: the sb3 peer is skipped; pip install stable-baselines3==2.9.2)")
+
+    t_setup = now()
+    loops = []
+    for i, (label, n, u) in enumerate(settings):
+        peer = DCG(cfg | {"updates": u}, n, seed=i, activation=activation)
+        peer.cycle()  # warm-up: a first cycle fills the buffer and trains on it
+        if i == 0:
+            calls, frames = count_env_steps(peer)
+            verdict = "batched, no Python loop over envs" if calls == peer.horizon else "NOT batched"
+            print(
+                f"collection: {calls} base-env step calls for a batch of {frames} frames ({n} envs x "
+                f"{peer.horizon} steps): {verdict}"
+            )
+        peer.cycle()
+        loops.append((label, peer))
+    d = loops[0][1]
+    floor = Floor(d)
+    presampled = [d.buffer.sample() for _ in range(16)]
+    pre_i = [0]
+
+    def dcg_presampled():
+        d.update(presampled[pre_i[0] % len(presampled)])
+        pre_i[0] += 1
+
+    def dcg_sampled():
+        d.update(d.buffer.sample())
+
+    micro_fns = {"floor.ms": floor.update, "dcg_pre.ms": dcg_presampled, "dcg_sampled.ms": dcg_sampled}
+    dcg_what_if = what_if(d, presampled)
+    if dcg_what_if is not None:
+        micro_fns["dcg_what_if.ms"] = dcg_what_if
+    sb3 = SB3(d, warmup_cycles=2) if sb3_version else None
+    for fn in micro_fns.values():
+        time_updates(fn, 5)
+    print(f"setup and warm-up: {now() - t_setup:.1f} s")
+
+    res: dict[str, list[float]] = {}
+
+    def add(key: str, value: float) -> None:
+        res.setdefault(key, []).append(value)
+
+    for _ in range(rounds):
+        for label, peer in loops:
+            peer.reset_times()
+            t0 = now()
+            for _ in range(cycles_per_round):
+                peer.cycle()
+            wall = now() - t0
+            t = peer.times
+            n_upd = peer.updates - peer.updates_timed0
+            t_upd = t["sample"] + t["learn"]
+            add(f"{label}.steps_s", (peer.env_steps - peer.steps_timed0) / wall)
+            add(f"{label}.updates_s", n_upd / wall)
+            add(f"{label}.frac_updates", t_upd / wall)
+            add(f"{label}.updates_s_noeval", n_upd / (wall - t["eval"]))
+            add(f"{label}.frac_updates_noeval", t_upd / (wall - t["eval"]))
+            for k, v in t.items():
+                add(f"{label}.frac_{k}", v / wall)
+            add(f"{label}.frac_untimed", (wall - sum(t.values())) / wall)
+            add(f"{label}.ms_update", 1e3 * t_upd / n_upd)
+            add(f"{label}.ms_collect", 1e3 * t["collect"] / cycles_per_round)
+            add(f"{label}.ms_other", 1e3 * (wall - t_upd) / cycles_per_round)
+        if sb3 is not None:
+            wall, n_upd, train_s, steps = sb3.run(cycles_per_round)
+            add("sb3.updates_s", n_upd / wall)
+            add("sb3.steps_s", steps / wall)
+            add("sb3.updates_per_step", n_upd / steps)
+            add("sb3.frac_train", train_s / wall)
+            add("sb3.ms_update", 1e3 * train_s / n_upd)
+        for key, ms in micro(micro_fns, micro_n).items():
+            add(key, ms)
+    med = {k: statistics.median(v) for k, v in res.items()}
+    spread = {k: (min(v), max(v)) for k, v in res.items()}
+
+    def fmt(key: str, scale: float = 1.0, digits: int = 0) -> str:
+        lo, hi = spread[key]
+        if rounds == 1:
+            return f"{med[key] * scale:,.{digits}f}"
+        return f"{med[key] * scale:,.{digits}f} ({lo * scale:,.{digits}f} .. {hi * scale:,.{digits}f})"
+
+    print(f"median of {rounds} round(s){' (min .. max)' if rounds > 1 else ''}:")
+    for label, peer in loops:
+        u = peer.cfg["updates"]
+        print(
+            f"  dcg loop, {label}: {fmt(f'{label}.steps_s')} env steps/s, {fmt(f'{label}.updates_s', digits=1)} "
+            f"updates/s ({u / (peer.n_envs * peer.horizon):.4f} updates per env step); without the evaluation "
+            f"{fmt(f'{label}.updates_s_noeval', digits=1)} updates/s, "
+            f"{100 * med[f'{label}.frac_updates_noeval']:.1f} % in updates"
+        )
+        parts = ", ".join(
+            f"{name} {100 * med[f'{label}.frac_{k}']:.1f} %"
+            for k, name in (
+                ("sample", "buffer sample"),
+                ("learn", "loss+backward+steps+soft update"),
+                ("collect", "collection"),
+                ("bookkeep", "bookkeeping+extend"),
+                ("eval", "evaluation+logging"),
+                ("untimed", "untimed"),
+            )
+        )
+        print(f"    wall time: {parts}")
+        ms_update, ms_other = med[f"{label}.ms_update"], med[f"{label}.ms_other"]
+        print(
+            f"    {fmt(f'{label}.ms_update', digits=2)} ms per update (sample included); per cycle "
+            f"{fmt(f'{label}.ms_collect')} ms collecting {peer.n_envs * peer.horizon} frames, "
+            f"{fmt(f'{label}.ms_other')} ms outside updates: 80 % in updates takes >= "
+            f"{4 * ms_other / ms_update:.0f} updates per cycle"
+        )
+    print(f"  floor (plain torch, pre-generated tensors): {fmt('floor.ms', digits=2)} ms per update")
+    print(f"  dcg update (HERDDPGLoss, pre-sampled batch): {fmt('dcg_pre.ms', digits=2)} ms per update")
+    print(f"  dcg update + buffer.sample(): {fmt('dcg_sampled.ms', digits=2)} ms per update")
+    if dcg_what_if is not None:
+        print(
+            f"  dcg update what-if (pre-sampled; foreach soft update, no find_spec('pandas')): "
+            f"{fmt('dcg_what_if.ms', digits=2)} ms per update"
+        )
+    if sb3 is not None:
+        print(
+            f"  sb3 DDPG + HerReplayBuffer learn(), DummyVecEnv of {n_envs} {GYM_ID}: {fmt('sb3.steps_s')} env "
+            f"steps/s, {fmt('sb3.updates_s', digits=1)} updates/s ({med['sb3.updates_per_step']:.4f} updates per "
+            f"env step); {100 * med['sb3.frac_train']:.1f} % of the time in train(), {fmt('sb3.ms_update', digits=2)} "
+            "ms per update there (sampling included)"
+        )
+    if not quick:
+        print(f"  checkpoint (the recipe's save_checkpoint, not in the loops above): {d.checkpoint_seconds():.2f} s")
+
+    main_label = loops[0][0]
+    lines = []
+    for label, _ in loops:
+        frac = med[f"{label}.frac_updates"]
+        text = f"ratio dcg loop {label}: {100 * frac:.1f} % of wall time in gradient updates"
+        lines.append((text, ">= 80 %", frac >= GOALS["fraction"]))
+    r = med["dcg_pre.ms"] / med["floor.ms"]
+    lines.append((f"ratio dcg update / floor (plain torch) time: {r:.2f}x", "<= 1.2x", r <= GOALS["floor"]))
+    r = med["dcg_sampled.ms"] / med["floor.ms"]
+    lines.append((f"ratio dcg update+sample / floor (plain torch) time: {r:.2f}x", None, None))
+    if dcg_what_if is not None:
+        r = med["dcg_what_if.ms"] / med["floor.ms"]
+        lines.append((f"ratio dcg update what-if / floor (plain torch) time: {r:.2f}x", None, None))
+    if sb3 is not None:
+        r = med[f"{main_label}.updates_s_noeval"] / med["sb3.updates_s"]
+        text = f"ratio dcg loop (evaluation left out, as SB3 does none) / sb3 loop updates per second: {r:.2f}x"
+        lines.append((text, ">= 1.5x", r >= GOALS["sb3"]))
+        r = med[f"{main_label}.updates_s"] / med["sb3.updates_s"]
+        lines.append((f"ratio dcg loop (with its evaluation) / sb3 loop updates per second: {r:.2f}x", None, None))
+        r = med["sb3.ms_update"] / med[f"{main_label}.ms_update"]
+        lines.append((f"ratio dcg / sb3 updates per second inside the loops (sampling included): {r:.2f}x", None, None))
+        r = med[f"{main_label}.steps_s"] / med["sb3.steps_s"]
+        lines.append((f"ratio dcg loop / sb3 loop env steps per second: {r:.2f}x", None, None))
+    for text, goal, met in lines:
+        print(f"  {text}" + (f" (goal {goal}): {'met' if met else 'MISSED'}" if goal else ""))
+    if args.profile:
+        profile_dcg_update(d, presampled, 200)
+    for _, peer in loops:
+        peer.close()
+
+
+if __name__ == "__main__":
+    main()
