@@ -25,6 +25,24 @@ __all__ = ["DirectedHERProposer", "best_per_trajectory"]
 logger = logging.getLogger(__name__)
 
 
+def check_eps(eps: Any) -> float:
+    """Validate a mixing share ``eps``: a number in ``[0, 1]``; returned as a float."""
+    if isinstance(eps, bool) or not isinstance(eps, (int, float)) or not 0.0 <= eps <= 1.0:
+        raise ValueError(f"eps must be a number in [0, 1], got {eps!r}.")
+    return float(eps)
+
+
+def check_discriminator(discriminator: Any, goal_dim: int, *, train: bool) -> None:
+    """Check that ``discriminator`` can rate (and, if ``train``, fit) goals of size ``goal_dim``."""
+    if not callable(getattr(discriminator, "rate", None)):
+        raise TypeError(f"discriminator must have a rate(goals) method (a TargetDiscriminator), got {discriminator!r}.")
+    if train and not callable(getattr(discriminator, "fit", None)):
+        raise TypeError(f"discriminator must have a fit(...) method when train_discriminator, got {discriminator!r}.")
+    d_dim = getattr(discriminator, "goal_dim", None)
+    if d_dim is not None and d_dim != goal_dim:
+        raise ValueError(f"goal_dim mismatch: targets have goal_dim {goal_dim}, the discriminator has {d_dim}.")
+
+
 def best_per_trajectory(scores: torch.Tensor, traj_ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """For every trajectory, the row with the highest score (the first such row on ties); vectorised.
 
@@ -150,21 +168,8 @@ class DirectedHERProposer(GoalProposer):
         device: torch.device | str | None = None,
     ) -> None:
         targets = check_goals(targets, "targets")
-        if not callable(getattr(discriminator, "rate", None)):
-            raise TypeError(
-                f"discriminator must have a rate(goals) method (a TargetDiscriminator), got {discriminator!r}."
-            )
-        if train_discriminator and not callable(getattr(discriminator, "fit", None)):
-            raise TypeError(
-                f"discriminator must have a fit(...) method when train_discriminator, got {discriminator!r}."
-            )
-        d_dim = getattr(discriminator, "goal_dim", None)
-        if d_dim is not None and d_dim != targets.shape[1]:
-            raise ValueError(
-                f"goal_dim mismatch: targets have goal_dim {targets.shape[1]}, the discriminator has goal_dim {d_dim}."
-            )
-        if isinstance(eps, bool) or not isinstance(eps, (int, float)) or not 0.0 <= eps <= 1.0:
-            raise ValueError(f"eps must be a number in [0, 1], got {eps!r}.")
+        check_discriminator(discriminator, targets.shape[1], train=train_discriminator)
+        eps = check_eps(eps)
         discriminator_steps = check_count(discriminator_steps, "discriminator_steps")
         if discriminator_steps < 1:
             raise ValueError(f"discriminator_steps must be an int >= 1, got {discriminator_steps}.")

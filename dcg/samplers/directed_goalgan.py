@@ -19,6 +19,7 @@ from typing import Any
 import torch
 
 from dcg.modules.discriminator import TargetDiscriminator
+from dcg.samplers.directed import check_discriminator, check_eps
 from dcg.samplers.fixed import check_goals
 from dcg.samplers.goalgan import GoalGANProposer
 from dcg.samplers.proposer import check_count
@@ -27,13 +28,6 @@ from dcg.samplers.uniform import Bound
 __all__ = ["DirectedGoalGANProposer", "check_eps", "select_by_rating"]
 
 logger = logging.getLogger(__name__)
-
-
-def check_eps(eps: Any) -> float:
-    """Validate the share of best-rated goals: a number in ``[0, 1]``; returned as a float."""
-    if isinstance(eps, bool) or not isinstance(eps, (int, float)) or not 0.0 <= eps <= 1.0:
-        raise ValueError(f"eps must be a number in [0, 1], got {eps!r}.")
-    return float(eps)
 
 
 def _select_index(ratings: torch.Tensor, n: int, eps: float, generator: torch.Generator | None) -> torch.Tensor:
@@ -164,19 +158,7 @@ class DirectedGoalGANProposer(GoalGANProposer):
         **kwargs: Any,
     ) -> None:
         targets = check_goals(targets, "targets")
-        if not callable(getattr(discriminator, "rate", None)):
-            raise TypeError(
-                f"discriminator must have a rate(goals) method (a TargetDiscriminator), got {discriminator!r}."
-            )
-        if train_discriminator and not callable(getattr(discriminator, "fit", None)):
-            raise TypeError(
-                f"discriminator must have a fit(...) method when train_discriminator, got {discriminator!r}."
-            )
-        d_dim = getattr(discriminator, "goal_dim", None)
-        if d_dim is not None and d_dim != targets.shape[1]:
-            raise ValueError(
-                f"goal_dim mismatch: targets have goal_dim {targets.shape[1]}, the discriminator has goal_dim {d_dim}."
-            )
+        check_discriminator(discriminator, targets.shape[1], train=train_discriminator)
         self.eps = check_eps(eps)
         self.discriminator_steps = check_count(discriminator_steps, "discriminator_steps")
         if self.discriminator_steps < 1:
