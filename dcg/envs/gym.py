@@ -25,9 +25,12 @@ import torch
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 from dcg.envs.grid import grid_observation, point_mass_step
 from dcg.envs.layout import Layout, get_layout
+from dcg.plotting import draw_layout
 from dcg.reward import GoalReward
 
 __all__ = ["GridGoalEnv", "GridGoalVectorEnv", "register_envs", "ENV_IDS"]
@@ -121,7 +124,8 @@ class GridGoalEnv(gymnasium.Env[dict[str, np.ndarray], np.ndarray]):
             ``max_speed / 25`` for CrossGrid (and unknown layouts), ``max_speed / 5`` for MazeGrid.
         threshold (float): the success threshold on the squared distance. Default ``0.02``.
         horizon (int): steps until truncation. Default ``150``.
-        render_mode (str, optional): must be ``None``; the env does not render.
+        render_mode (str, optional): ``None`` or ``"rgb_array"`` (:meth:`render` returns the layout with the goal in
+            red and the agent in black as an ``[H, W, 3]`` uint8 array).
 
     Examples:
         >>> import gymnasium
@@ -139,7 +143,7 @@ class GridGoalEnv(gymnasium.Env[dict[str, np.ndarray], np.ndarray]):
         -1.0
     """
 
-    metadata: dict[str, Any] = {"render_modes": []}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(
         self,
@@ -151,8 +155,8 @@ class GridGoalEnv(gymnasium.Env[dict[str, np.ndarray], np.ndarray]):
         horizon: int = 150,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"{type(self).__name__} does not render; render_mode must be None, got {render_mode!r}.")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}.")
         self.layout = get_layout(layout)
         self.max_speed, self.max_acceleration = _physics(self.layout, max_speed, max_acceleration)
         self.reward_fn = GoalReward(threshold, squared=True)
@@ -209,6 +213,18 @@ class GridGoalEnv(gymnasium.Env[dict[str, np.ndarray], np.ndarray]):
         self._steps = 0
         observation, success = self._observe(self._goal_tensor())
         return observation, {"is_success": float(success)}
+
+    def render(self) -> np.ndarray | None:
+        """The layout, the goal (red) and the agent (black) as an RGB array, with ``render_mode="rgb_array"``."""
+        if self.render_mode != "rgb_array":
+            return None
+        fig = Figure(figsize=(3, 3), dpi=80)
+        ax = draw_layout(self.layout, fig.subplots(), points=torch.as_tensor(self.goal)[None], title="")
+        ax.scatter(*self._position[0].tolist(), s=30, c="black", zorder=6)
+        fig.tight_layout()
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """Accelerate by ``action``, move, and reward with respect to :attr:`goal`.

@@ -259,3 +259,15 @@ def test_vector_env_truncates_at_150_and_autoresets():
     np.testing.assert_array_equal(obs["observation"][:, :4], 0.0)
     obs, *_ = envs.step(actions)
     assert (obs["observation"][:, 2:4] > 0).all()
+
+
+def test_rgb_array_render_shows_the_agent_move():
+    env = gymnasium.make("dcg/CrossGrid-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    assert first.dtype == np.uint8 and first.ndim == 3 and first.shape[-1] == 3
+    for _ in range(60):
+        env.step(np.array([1.0, 0.0], dtype=np.float32))
+    assert (env.render() != first).any()
+    with pytest.raises(ValueError, match="render_mode"):
+        GridGoalEnv(render_mode="svg")
