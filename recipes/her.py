@@ -302,12 +302,13 @@ def main(argv: list[str]) -> dict:
 
         wandb_logger = WandbLogger(exp_name=out.name, offline=cfg["wandb_mode"] == "offline", save_dir=str(out))
 
-    def evaluate() -> dict:
-        res = {}
-        for name, goals in task.eval_goals.items():
-            frac, _ = coverage(make_env, actor, goals, max_steps=horizon)
-            res[f"coverage_{name}"] = frac
-        return res
+    def evaluate() -> dict:  # all goal sets in one batched rollout, then split
+        goals = torch.cat(list(task.eval_goals.values()))
+        _, reached = coverage(make_env, actor, goals, max_steps=horizon)
+        parts = reached.split([len(g) for g in task.eval_goals.values()])
+        return {
+            f"coverage_{name}": part.float().mean().item() for name, part in zip(task.eval_goals, parts, strict=True)
+        }
 
     def save_checkpoint(cycle: int) -> None:
         tmp = out / "checkpoint.tmp"
