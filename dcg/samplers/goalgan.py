@@ -32,7 +32,7 @@ from dcg.modules.lsgan import LSGAN
 from dcg.samplers.fixed import check_goals
 from dcg.samplers.goal_buffer import GoalBuffer
 from dcg.samplers.proposer import GoalProposer, check_count
-from dcg.samplers.uniform import Bound
+from dcg.samplers.uniform import Bound, goal_box
 
 __all__ = [
     "INTERMEDIATE",
@@ -247,8 +247,7 @@ class GoalGANProposer(GoalProposer):
         seed: int | None = None,
         device: torch.device | str | None = None,
     ) -> None:
-        low_t, high_t = self._bounds(low, high, goal_dim)
-        goal_dim = int(low_t.shape[0])
+        low_t, high_t, goal_dim = goal_box(low, high, goal_dim, strict=True)
         self.r_min, self.r_max = check_reward_bounds(r_min, r_max)
         self.goals_per_iteration = check_count(goals_per_iteration, "goals_per_iteration")
         if self.goals_per_iteration < 1:
@@ -307,34 +306,6 @@ class GoalGANProposer(GoalProposer):
         self._last_counts = torch.empty(0, dtype=torch.long)
         self._last_labels = torch.empty(0, dtype=torch.long)
         self.last_gan_stats: dict[str, float] | None = None
-
-    @staticmethod
-    def _bounds(low: Bound, high: Bound, goal_dim: int | None) -> tuple[torch.Tensor, torch.Tensor]:
-        tensors = []
-        for value, name in ((low, "low"), (high, "high")):
-            try:
-                t = torch.as_tensor(value, dtype=torch.float32).detach().cpu()
-            except (TypeError, ValueError, RuntimeError) as err:
-                raise TypeError(f"{name} must be a number or a 1-D tensor of numbers, got {value!r}.") from err
-            if t.ndim > 1:
-                raise ValueError(f"{name} must be a scalar or a 1-D tensor [goal_dim], got shape {tuple(t.shape)}.")
-            if not bool(torch.isfinite(t).all()):
-                raise ValueError(f"{name} must be finite, got {value!r}.")
-            tensors.append(t)
-        sizes = {t.shape[0] for t in tensors if t.ndim == 1}
-        if len(sizes) > 1:
-            raise ValueError(f"low and high must have the same size, got {sizes}.")
-        if sizes:
-            (size,) = sizes
-            if goal_dim is not None and goal_dim != size:
-                raise ValueError(f"goal_dim={goal_dim!r} does not match the size {size} of low/high.")
-            goal_dim = size
-        elif goal_dim is None:
-            raise ValueError("goal_dim is required when low and high are both scalars.")
-        low_t, high_t = (t.expand(goal_dim).clone() for t in tensors)
-        if not bool((high_t > low_t).all()):
-            raise ValueError(f"high must be > low everywhere, got low={low_t.tolist()}, high={high_t.tolist()}.")
-        return low_t, high_t
 
     # -- scaling --------------------------------------------------------------------------------------------------
     def normalize(self, goals: torch.Tensor) -> torch.Tensor:

@@ -26,6 +26,33 @@ def _as_bound(value: Bound, name: str) -> torch.Tensor:
     return tensor
 
 
+def goal_box(
+    low: Bound, high: Bound, goal_dim: int | None = None, *, strict: bool = False
+) -> tuple[torch.Tensor, torch.Tensor, int]:
+    """Validate a goal box: ``low`` and ``high`` (scalars or ``[goal_dim]``) as two ``[goal_dim]`` CPU tensors.
+
+    ``goal_dim`` is inferred from a 1-D bound, and required when both are scalars. ``high >= low`` everywhere
+    (``high > low`` with ``strict``). Errors name the argument.
+    """
+    low_t, high_t = _as_bound(low, "low"), _as_bound(high, "high")
+    sizes = {t.shape[0] for t in (low_t, high_t) if t.ndim == 1}
+    if len(sizes) > 1:
+        raise ValueError(f"low and high must have the same size, got {tuple(low_t.shape)} and {tuple(high_t.shape)}.")
+    if sizes:
+        (size,) = sizes
+        if goal_dim is not None and goal_dim != size:
+            raise ValueError(f"goal_dim={goal_dim!r} does not match the size {size} of low/high.")
+        goal_dim = size
+    elif goal_dim is None:
+        raise ValueError("goal_dim is required when low and high are both scalars.")
+    low_t, high_t = low_t.expand(goal_dim).clone(), high_t.expand(goal_dim).clone()
+    if not bool(((high_t > low_t) if strict else (high_t >= low_t)).all()):
+        raise ValueError(
+            f"high must be {'>' if strict else '>='} low everywhere, got low={low_t.tolist()}, high={high_t.tolist()}."
+        )
+    return low_t, high_t, goal_dim
+
+
 class UniformGoalProposer(GoalProposer):
     """Goals drawn uniformly from the box ``[low, high]``, or from its feasible part by rejection.
 
@@ -67,24 +94,9 @@ class UniformGoalProposer(GoalProposer):
         seed: int | None = None,
         device: torch.device | str | None = None,
     ) -> None:
-        low_t, high_t = _as_bound(low, "low"), _as_bound(high, "high")
-        sizes = {t.shape[0] for t in (low_t, high_t) if t.ndim == 1}
-        if len(sizes) > 1:
-            raise ValueError(
-                f"low and high must have the same size, got {tuple(low_t.shape)} and {tuple(high_t.shape)}."
-            )
-        if sizes:
-            (size,) = sizes
-            if goal_dim is not None and goal_dim != size:
-                raise ValueError(f"goal_dim={goal_dim!r} does not match the size {size} of low/high.")
-            goal_dim = size
-        elif goal_dim is None:
-            raise ValueError("goal_dim is required when low and high are both scalars.")
+        self_low, self_high, goal_dim = goal_box(low, high, goal_dim)
         super().__init__(goal_dim, seed=seed, device=device)
-        self.low = low_t.expand(goal_dim).clone()
-        self.high = high_t.expand(goal_dim).clone()
-        if not bool((self.high >= self.low).all()):
-            raise ValueError(f"high must be >= low everywhere, got low={self.low.tolist()}, high={self.high.tolist()}.")
+        self.low, self.high = self_low, self_high
         if feasible is not None and not callable(feasible):
             raise TypeError(f"feasible must be a callable points -> bool tensor, got {feasible!r}.")
         self.feasible = feasible
