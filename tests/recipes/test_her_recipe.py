@@ -129,3 +129,24 @@ def test_her_recipe_on_a_gymnasium_goal_env(tmp_path):
     assert 0.0 <= float(rows[-1]["coverage_target"]) <= 1.0
     with pytest.raises(SystemExit, match="needs targets_file"):
         her.main(["env=dcg/CrossGrid-v0", f"out={tmp_path / 'none'}", *TINY])
+
+
+def test_her_minimal_example_runs():
+    cmd = [
+        sys.executable,
+        str(RECIPES / "her_minimal.py"),
+        "--cycles",
+        "2",
+        "--updates",
+        "3",
+        "--envs",
+        "2",
+        "--horizon",
+        "30",
+        "--batch",
+        "32",
+    ]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    lines = [line for line in done.stdout.splitlines() if line.startswith("cycle")]
+    assert len(lines) == 2 and "relabelled" in lines[-1]
