@@ -17,7 +17,7 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey, unravel_key
 
 from dcg.modules.discriminator import TargetDiscriminator
-from dcg.samplers.fixed import check_goals
+from dcg.samplers.fixed import achieved_goals, check_goals
 from dcg.samplers.proposer import GoalProposer, check_count
 
 __all__ = ["DirectedHERProposer", "best_per_trajectory"]
@@ -240,15 +240,7 @@ class DirectedHERProposer(GoalProposer):
             ValueError: if the achieved goals are mis-shaped or not finite.
             RuntimeError: if the discriminator returns ratings of the wrong shape or non-finite ones.
         """
-        if not isinstance(batch, TensorDictBase):
-            raise TypeError(f"batch must be a TensorDictBase, got {type(batch).__name__}.")
-        goals = batch.get(self.achieved_goal_key, None)
-        if goals is None:
-            raise KeyError(f"{type(self).__name__}.observe: the batch has no {self.achieved_goal_key!r} entry.")
-        goals = check_goals(
-            goals, f"batch[{self.achieved_goal_key!r}]", goal_dim=self.goal_dim, allow_empty=True, leading=True
-        )
-        goals = goals.reshape(-1, self.goal_dim).cpu()
+        goals = achieved_goals(batch, self.achieved_goal_key, self.goal_dim, type(self).__name__)
         n = goals.shape[0]
         if n == 0:
             logger.debug("%s.observe: empty batch, goal set unchanged.", type(self).__name__)

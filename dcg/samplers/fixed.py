@@ -8,6 +8,7 @@ from __future__ import annotations
 from typing import Any
 
 import torch
+from tensordict import NestedKey, TensorDictBase
 
 from dcg.samplers.proposer import GoalProposer, check_count
 
@@ -57,6 +58,21 @@ def check_goals(
     if not bool(finite.all()):
         raise ValueError(f"{name} must be finite, got {int((~finite).sum())} goal(s) with NaN or infinite values.")
     return goals
+
+
+def achieved_goals(batch: Any, key: NestedKey, goal_dim: int, who: str) -> torch.Tensor:
+    """The ``key`` entries of a collected ``batch`` (any batch shape) as a checked ``[N, goal_dim]`` CPU tensor.
+
+    Raises a ``TypeError`` if ``batch`` is not a TensorDict, a ``KeyError`` naming ``who`` if ``key`` is missing, and
+    the errors of :func:`check_goals` for mis-shaped or non-finite goals.
+    """
+    if not isinstance(batch, TensorDictBase):
+        raise TypeError(f"batch must be a TensorDictBase, got {type(batch).__name__}.")
+    goals = batch.get(key, None)
+    if goals is None:
+        raise KeyError(f"{who}.observe: the batch has no {key!r} entry.")
+    goals = check_goals(goals, f"batch[{key!r}]", goal_dim=goal_dim, allow_empty=True, leading=True)
+    return goals.reshape(-1, goal_dim).cpu()
 
 
 class FixedGoalProposer(GoalProposer):

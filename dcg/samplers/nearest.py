@@ -9,7 +9,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey, unravel_key
 
-from dcg.samplers.fixed import check_goals
+from dcg.samplers.fixed import achieved_goals, check_goals
 from dcg.samplers.proposer import GoalProposer, check_count
 
 __all__ = ["NearestAchievedGoalProposer"]
@@ -88,15 +88,7 @@ class NearestAchievedGoalProposer(GoalProposer):
             KeyError: if the batch has no ``achieved_goal_key``.
             ValueError: if the achieved goals are mis-shaped or not finite.
         """
-        if not isinstance(batch, TensorDictBase):
-            raise TypeError(f"batch must be a TensorDictBase, got {type(batch).__name__}.")
-        goals = batch.get(self.achieved_goal_key, None)
-        if goals is None:
-            raise KeyError(f"{type(self).__name__}.observe: the batch has no {self.achieved_goal_key!r} entry.")
-        goals = check_goals(
-            goals, f"batch[{self.achieved_goal_key!r}]", goal_dim=self.goal_dim, allow_empty=True, leading=True
-        )
-        goals = goals.reshape(-1, self.goal_dim).cpu()
+        goals = achieved_goals(batch, self.achieved_goal_key, self.goal_dim, type(self).__name__)
         if goals.shape[0] == 0:
             logger.debug("%s.observe: empty batch, pool unchanged.", type(self).__name__)
             return
