@@ -59,7 +59,12 @@ class GoalReward:
 
     def __call__(self, achieved: torch.Tensor, desired: torch.Tensor) -> torch.Tensor:
         """The reward, with a trailing singleton dimension as TorchRL's ``reward`` entries have."""
-        return (self.success(achieved, desired).to(achieved.dtype) - 1.0).unsqueeze(-1)
+        return self.reward_and_success(achieved, desired)[0]
+
+    def reward_and_success(self, achieved: torch.Tensor, desired: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Both at the cost of one distance: the reward ``[..., 1]`` and the success ``[...]``."""
+        success = self.success(achieved, desired)
+        return (success.to(achieved.dtype) - 1.0).unsqueeze(-1), success
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(threshold={self.threshold}, squared={self.squared})"

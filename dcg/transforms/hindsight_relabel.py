@@ -135,9 +135,9 @@ class HindsightRelabel(Transform):
         old_reward = tensordict.get(self.reward_key, None)
         if old_reward is None:
             raise KeyError(f"HindsightRelabel recomputes {self.reward_key!r}, not in the sample.")
-        if type(self.reward_fn) is GoalReward:  # one distance computation for both (GoalReward.__call__'s values)
-            success = self.reward_fn.success(achieved, goals)
-            reward = success.to(achieved.dtype) - 1.0  # 0 on success, -1 otherwise
+        both = getattr(self.reward_fn, "reward_and_success", None)
+        if both is not None:  # one distance computation for both
+            reward, success = both(achieved, goals)
         else:
             reward = self.reward_fn(achieved, goals)
             success = self._success(achieved, goals, reward)
