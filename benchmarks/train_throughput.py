@@ -386,7 +386,7 @@ class SB3:
         cfg = d.cfg
         self.frames = d.n_envs * d.horizon
         # DummyVecEnv of Monitor(GridGoalEnv); make_vec_env asks for render_mode="rgb_array" unless told otherwise,
-        # which GridGoalEnv refuses with a ValueError (SB3 only falls back on a TypeError)
+        # and rendering is no part of what is timed
         venv = make_vec_env(GYM_ID, n_envs=d.n_envs, seed=d.seed, env_kwargs={"render_mode": None})
         self.model = DDPG(
             "MultiInputPolicy",

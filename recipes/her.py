@@ -49,6 +49,19 @@ from dcg.transforms import HindsightRelabel, ResetGoal
 
 logger = logging.getLogger("recipes.her")
 GOALS = ("uniform", "targets", "l2", "directed", "directed_prio")
+METRICS = [
+    "cycle",
+    "env_steps",
+    "updates",
+    "wall_s",
+    "coverage_space",
+    "coverage_target",
+    "train_success",
+    "loss_actor",
+    "loss_critic",
+    "disc_accuracy",
+    "relabelled",
+]  # the columns of metrics.csv
 
 
 # -- configuration: YAML defaults, key=value overrides ---------------------------------------------------------------
@@ -279,21 +292,8 @@ def main(argv: list[str]) -> dict:
             discriminator.pretrain(states, targets, steps=cfg["discriminator"]["pretrain_steps"])
 
     csv_path = out / "metrics.csv"
-    fields = [
-        "cycle",
-        "env_steps",
-        "updates",
-        "wall_s",
-        "coverage_space",
-        "coverage_target",
-        "train_success",
-        "loss_actor",
-        "loss_critic",
-        "disc_accuracy",
-        "relabelled",
-    ]
     with csv_path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=fields)
+        writer = csv.DictWriter(f, fieldnames=METRICS)
         writer.writeheader()
         writer.writerows(rows)
     wandb_logger = None
@@ -391,7 +391,7 @@ def main(argv: list[str]) -> dict:
                 "relabelled": batch["relabelled"].float().mean().item(),
             }
             with csv_path.open("a", newline="") as f:
-                csv.DictWriter(f, fieldnames=fields).writerow(metrics)
+                csv.DictWriter(f, fieldnames=METRICS).writerow(metrics)
             if wandb_logger is not None:
                 for k, v in metrics.items():
                     if isinstance(v, float):

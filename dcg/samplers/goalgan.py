@@ -310,13 +310,11 @@ class GoalGANProposer(GoalProposer):
     # -- scaling --------------------------------------------------------------------------------------------------
     def normalize(self, goals: torch.Tensor) -> torch.Tensor:
         """Goals of the box ``[low, high]`` mapped to ``[-1, 1]^goal_dim`` (where noise and distances are measured)."""
-        low, high = self.low.to(goals.device), self.high.to(goals.device)
-        return 2.0 * (goals - low) / (high - low) - 1.0
+        return self.gan.normalize(goals)
 
     def denormalize(self, goals: torch.Tensor) -> torch.Tensor:
         """The inverse of :meth:`normalize`."""
-        low, high = self.low.to(goals.device), self.high.to(goals.device)
-        return low + 0.5 * (goals + 1.0) * (high - low)
+        return self.gan.denormalize(goals)
 
     @property
     def min_distance(self) -> float:

@@ -57,18 +57,7 @@ def test_her_resume_continues_exactly(tmp_path):
     her.main(["cycles=4", f"out={straight}", *TINY])
     her.main(["cycles=2", f"out={resumed}", *TINY])
     her.main([f"resume={resumed}", "cycles=4"])
-    keys = [
-        "cycle",
-        "env_steps",
-        "updates",
-        "coverage_space",
-        "coverage_target",
-        "train_success",
-        "loss_actor",
-        "loss_critic",
-        "disc_accuracy",
-        "relabelled",
-    ]
+    keys = [k for k in her.METRICS if k != "wall_s"]  # all but the wall time must repeat exactly
     a = [{k: r[k] for k in keys} for r in metrics(straight)]
     b = [{k: r[k] for k in keys} for r in metrics(resumed)]
     assert len(a) == 4 and a == b
