@@ -16,7 +16,6 @@ coverage of a whole-space and a target goal set is measured. Writes to ``out``: 
 
 import csv
 import logging
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -33,6 +32,8 @@ from torchrl.modules import MLP, TanhModule, ValueOperator
 from torchrl.objectives import SoftUpdate
 from tqdm import tqdm
 
+from dcg.checkpoint import write_folder_atomically
+from dcg.config import load_config
 from dcg.envs import LAYOUTS, get_layout, make_grid_env
 from dcg.evaluation import coverage, grid_goal_sets
 from dcg.modules import HERExploration, RunningNormalizer, TargetDiscriminator, normalized_input
@@ -64,45 +65,12 @@ METRICS = [
 ]  # the columns of metrics.csv
 
 
-# -- configuration: YAML defaults, key=value overrides ---------------------------------------------------------------
-def read_config(path: Path) -> dict:
-    """A YAML config; ``base: other.yaml`` (relative to it) is read first and updated with the rest."""
-    cfg = yaml.safe_load(path.read_text())
-    base = cfg.pop("base", None)
-    if base is None:
-        return cfg
-    merged = read_config(path.parent / base)
-    unknown = set(cfg) - set(merged)
-    if unknown:
-        raise SystemExit(f"{path}: unknown config entries {sorted(unknown)}")
-    return merged | cfg
-
-
-def load_config(argv: list[str]) -> dict:
-    overrides = {}
-    for arg in argv:
-        if "=" not in arg:
-            raise SystemExit(f"arguments are key=value overrides, got {arg!r}")
-        key, value = arg.split("=", 1)
-        overrides[key] = yaml.safe_load(value)
-    if "resume" in overrides:
-        cfg = yaml.safe_load((Path(overrides["resume"]) / "config.yaml").read_text())
-        cfg.update({k: v for k, v in overrides.items() if k != "resume"})
-        cfg["resume"] = overrides["resume"]
-        return cfg
-    cfg = read_config(Path(overrides.pop("config", Path(__file__).parent / "configs" / "her.yaml")))
-    for key, value in overrides.items():
-        node, *path = key.split(".")
-        if node not in cfg:
-            raise SystemExit(f"unknown config entry {node!r}; known: {sorted(cfg)}")
-        if path:
-            cfg[node][path[0]] = value
-        else:
-            cfg[node] = value
-    if cfg["goals"] not in GOALS:
-        raise SystemExit(f"goals must be one of {GOALS}, got {cfg['goals']!r}")
-    cfg["out"] = cfg["out"] or f"results/her/{cfg['env']}_{cfg['goals']}_s{cfg['seed']}"
-    cfg["resume"] = None
+def load_her_config(argv: list[str]) -> dict:
+    cfg = load_config(argv, Path(__file__).parent / "configs" / "her.yaml")
+    if cfg["resume"] is None:
+        if cfg["goals"] not in GOALS:
+            raise SystemExit(f"goals must be one of {GOALS}, got {cfg['goals']!r}")
+        cfg["out"] = cfg["out"] or f"results/her/{cfg['env']}_{cfg['goals']}_s{cfg['seed']}"
     return cfg
 
 
@@ -168,7 +136,7 @@ def build_task(cfg: dict) -> SimpleNamespace:
 
 
 def main(argv: list[str]) -> dict:
-    cfg = load_config(argv)
+    cfg = load_her_config(argv)
     out = Path(cfg["out"])
     resume = cfg["resume"] is not None
     out.mkdir(parents=True, exist_ok=True)
@@ -311,32 +279,28 @@ def main(argv: list[str]) -> dict:
         }
 
     def save_checkpoint(cycle: int) -> None:
-        tmp = out / "checkpoint.tmp"
-        tmp.mkdir(exist_ok=True)
-        buffer.dumps(tmp / "buffer")
-        torch.save(
-            {
-                "loss": loss.state_dict(),
-                "optim_actor": optim_actor.state_dict(),
-                "optim_critic": optim_critic.state_dict(),
-                "obs_norm": obs_norm.state_dict(),
-                "goal_norm": goal_norm.state_dict(),
-                "proposer": proposer.state_dict(),
-                "torch_rng": torch.get_rng_state(),
-                "cycle": cycle,
-                "env_steps": env_steps,
-                "updates": n_updates,
-                "wall": wall,
-                "next_traj_id": next_traj_id,
-            },
-            tmp / "state.pt",
-        )
-        torch.save(initial_goals, out / "initial_goals.pt")
-        if ckpt_dir.exists():  # swap in the new checkpoint only once it is complete
-            ckpt_dir.rename(out / "checkpoint.old")
-        tmp.rename(ckpt_dir)
-        if (out / "checkpoint.old").exists():
-            shutil.rmtree(out / "checkpoint.old")
+        def write(folder: Path) -> None:
+            buffer.dumps(folder / "buffer")
+            torch.save(
+                {
+                    "loss": loss.state_dict(),
+                    "optim_actor": optim_actor.state_dict(),
+                    "optim_critic": optim_critic.state_dict(),
+                    "obs_norm": obs_norm.state_dict(),
+                    "goal_norm": goal_norm.state_dict(),
+                    "proposer": proposer.state_dict(),
+                    "torch_rng": torch.get_rng_state(),
+                    "cycle": cycle,
+                    "env_steps": env_steps,
+                    "updates": n_updates,
+                    "wall": wall,
+                    "next_traj_id": next_traj_id,
+                },
+                folder / "state.pt",
+            )
+
+        torch.save(initial_goals, out / "initial_goals.pt")  # first: a resume reads only the checkpoint's cycles
+        write_folder_atomically(ckpt_dir, write)
 
     # -- training loop ---------------------------------------------------------------------------------------------
     # reset_at_each_iter: every cycle's episodes start after proposer.observe saw the previous cycle, so Directed HER's

@@ -2,8 +2,10 @@
 
     python recipes/sweep.py env=crossgrid goals=directed,directed_prio,targets,uniform seeds=0-9 jobs=2 cycles=60
     python recipes/sweep.py recipe=her env=mazegrid goals=directed,targets seeds=0-4 root=results/her
+    python recipes/sweep.py recipe=goalgan env=crossgrid method=goalgan,directed_goalgan,uniform seeds=0-4
 
-Every other key=value is passed to each run. A run is done when its ``metrics.csv`` has a row for the last cycle;
+The methods are listed under the recipe's own key (``goals=`` for her, ``method=`` for goalgan). Every other
+key=value is passed to each run. A run is done when its ``metrics.csv`` has a row for the last cycle (iteration);
 a run with a ``checkpoint/`` folder is resumed (``resume=<out>``); each run's output goes to its log file.
 """
 
@@ -24,32 +26,38 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def run_is_done(out: Path, cycles: int | None) -> bool:
-    """Whether the run's metrics reach ``cycles`` (default: the ``cycles`` of the run's own config.yaml)."""
+METHOD_KEY = {"her": "goals", "goalgan": "method"}  # the config entry that names the method, per recipe
+LENGTH_KEY = {"her": "cycles", "goalgan": "iterations"}  # the config entry (and metrics column) of the run length
+
+
+def run_is_done(out: Path, length: int | None, key: str = "cycles") -> bool:
+    """Whether the run's metrics reach ``length`` (default: the ``key`` entry of the run's own config.yaml)."""
     path, config = out / "metrics.csv", out / "config.yaml"
     if not path.exists() or not config.exists():
         return False
-    cycles = cycles if cycles is not None else yaml.safe_load(config.read_text())["cycles"]
+    length = length if length is not None else yaml.safe_load(config.read_text())[key]
     rows = list(csv.DictReader(path.open()))
-    return bool(rows) and int(rows[-1]["cycle"]) >= cycles
+    return bool(rows) and int(rows[-1][key.rstrip("s")]) >= length
 
 
 def main(argv: list[str]) -> None:
     args = dict(arg.split("=", 1) for arg in argv)
-    recipe = Path(__file__).parent / f"{args.pop('recipe', 'her')}.py"
+    name = args.pop("recipe", "her")
+    recipe = Path(__file__).parent / f"{name}.py"
+    method_key, length_key = METHOD_KEY[name], LENGTH_KEY[name]
     env = args.pop("env", "crossgrid")
-    methods = args.pop("goals", "directed,targets").split(",")
+    methods = args.pop(method_key, "directed,targets" if name == "her" else "goalgan").split(",")
     seeds = parse_seeds(args.pop("seeds", "0"))
     jobs = int(args.pop("jobs", "2"))
     root = Path(args.pop("root", f"results/{recipe.stem}"))
-    cycles = int(args["cycles"]) if "cycles" in args else None
+    length = int(args[length_key]) if length_key in args else None
     extra = [f"{k}={v}" for k, v in args.items()]
 
     queue = []
     for seed in seeds:
         for method in methods:
             out = root / f"{env}_{method}_s{seed}"
-            if run_is_done(out, cycles):
+            if run_is_done(out, length, length_key):
                 continue
             if (out / "checkpoint" / "state.pt").exists():
                 cmd = [sys.executable, str(recipe), f"resume={out}", "progress=false", *extra]
@@ -58,7 +66,7 @@ def main(argv: list[str]) -> None:
                     sys.executable,
                     str(recipe),
                     f"env={env}",
-                    f"goals={method}",
+                    f"{method_key}={method}",
                     f"seed={seed}",
                     f"out={out}",
                     "progress=false",

@@ -1,0 +1,47 @@
+# PPO with GoalGAN, Directed GoalGAN or uniform goals (thesis section 4.1). Thesis defaults; any entry can be
+# overridden on the command line: python recipes/goalgan.py method=directed_goalgan env=mazegrid iterations=30
+env: crossgrid          # crossgrid | mazegrid
+method: goalgan         # goalgan | directed_goalgan | uniform
+seed: 0
+out: null               # default: results/goalgan/<env>_<method>_s<seed>
+
+# curriculum: one iteration trains `trials` PPO batches, each one episode per goal of the iteration's goal set
+iterations: 100
+goals_per_iteration: 150
+trials: 5
+new_fraction: 0.7       # GAN goals : replayed goals = 70 : 30
+r_min: 0.1              # success rate <= r_min: too hard; >= r_max: mastered; in between: intermediate
+r_max: 0.9
+noise_std: 0.1          # Gaussian noise on generated goals, in half-widths of the goal box (published 0.5 of 5)
+min_distance: 0.06      # goal buffer's minimum distance, in half-widths (published 0.3 of 5)
+gan: {iterations: 3000, batch_size: 32, pretrain_iterations: 3000}
+pretrain_rollouts: 100  # random-policy rollouts from the start whose states pretrain the GAN (and discriminator)
+pretrain_steps: 50      # steps of each
+eps: 0.75               # directed_goalgan: share of best-rated goals
+num_candidates: null    # directed_goalgan: goals generated to select from, default 2 * goals_per_iteration
+n_targets: 100          # training targets drawn from the target region
+discriminator: {hidden: [64, 64], lr: 0.001, steps: 100, pretrain_steps: 300}
+
+# PPO (OpenAI baselines ppo2's MuJoCo defaults), a 2 x 64 policy and value net
+hidden: [64, 64]
+lr: 0.0003
+gamma: 0.99
+lmbda: 0.95
+clip_epsilon: 0.2
+epochs: 10
+minibatches: 32         # per PPO batch of goals_per_iteration episodes
+entropy_coef: 0.0
+critic_coef: 0.5
+max_grad_norm: 0.5
+reward_offset: 1.0      # the env's reward is 0 on success and -1 otherwise; PPO learns from the shifted 1 / 0
+clip_obs: 5.0
+
+# evaluation, logging, checkpoints
+eval_every: 3           # iterations
+n_eval_space: 100
+n_eval_target: 50
+eval_seed: 1234
+checkpoint_every: 3     # iterations
+wandb: false
+wandb_mode: offline
+progress: true

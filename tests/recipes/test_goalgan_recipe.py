@@ -1,0 +1,98 @@
+"""Smoke runs of recipes/goalgan.py, its resume, its bad arguments, and the sweep + plot commands (tiny settings)."""
+
+import csv
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+RECIPES = Path(__file__).resolve().parents[2] / "recipes"
+TINY = [
+    "goals_per_iteration=12",
+    "trials=2",
+    "hidden=[16,16]",
+    "epochs=1",
+    "minibatches=2",
+    "gan.iterations=10",
+    "gan.pretrain_iterations=10",
+    "pretrain_rollouts=4",
+    "pretrain_steps=10",
+    "discriminator.steps=5",
+    "discriminator.pretrain_steps=5",
+    "n_eval_space=8",
+    "n_eval_target=4",
+    "eval_every=1",
+    "checkpoint_every=2",
+    "progress=false",
+]
+
+
+def load(name: str):
+    spec = importlib.util.spec_from_file_location(f"recipe_{name}", RECIPES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def metrics(out: Path) -> list[dict]:
+    return list(csv.DictReader((out / "metrics.csv").open()))
+
+
+@pytest.mark.parametrize("method", ["goalgan", "directed_goalgan", "uniform"])
+def test_goalgan_recipe_runs_and_writes_outputs(tmp_path, method):
+    goalgan = load("goalgan")
+    out = tmp_path / method
+    goalgan.main([f"method={method}", "env=mazegrid", "iterations=2", f"out={out}", *TINY])
+    rows = metrics(out)
+    assert [int(r["iteration"]) for r in rows] == [1, 2]
+    assert [int(r["env_steps"]) for r in rows] == [12 * 150 * 2, 12 * 150 * 4]  # goals x horizon x trials
+    for r in rows:
+        assert 0.0 <= float(r["coverage_space"]) <= 1.0 and 0.0 <= float(r["coverage_target"]) <= 1.0
+        assert all(float(r[f"time_{k}"]) > 0 for k in ("collect", "ppo", "eval"))
+        assert float(r["time_gan"]) >= 0 if method == "uniform" else float(r["time_gan"]) > 0
+    assert (out / "checkpoint" / "state.pt").exists() and (out / "config.yaml").exists()
+    history = torch.load(out / "goals.pt")
+    if method == "uniform":
+        assert history == [] and rows[0]["too_hard"] == ""
+    else:
+        assert [h["iteration"] for h in history] == [1, 2]
+        for h, r in zip(history, rows, strict=True):
+            # every goal of the set was tried `trials` times: 12 goals labelled (fewer only if two coincide)
+            assert h["goals"].shape[1] == 2 and 1 <= len(h["goals"]) <= 12 and h["labels"].shape == (len(h["goals"]),)
+            fractions = [float(r[k]) for k in ("too_hard", "intermediate", "mastered")]
+            assert sum(fractions) == pytest.approx(1.0)
+            assert fractions[1] == pytest.approx((h["labels"] == 1).float().mean().item())
+    if method == "directed_goalgan":
+        assert all(0.0 <= float(r["disc_accuracy"]) <= 1.0 for r in rows)
+
+
+@pytest.mark.parametrize("method", ["goalgan", "directed_goalgan"])
+def test_goalgan_resume_continues_exactly(tmp_path, method):
+    goalgan = load("goalgan")
+    straight, resumed = tmp_path / "straight", tmp_path / "resumed"
+    goalgan.main([f"method={method}", "iterations=4", f"out={straight}", *TINY])
+    goalgan.main([f"method={method}", "iterations=2", f"out={resumed}", *TINY])
+    goalgan.main([f"resume={resumed}", "iterations=4"])
+    keys = [k for k in goalgan.METRICS if k != "wall_s" and not k.startswith("time_")]
+    a = [{k: r[k] for k in keys} for r in metrics(straight)]
+    b = [{k: r[k] for k in keys} for r in metrics(resumed)]
+    assert len(a) == 4 and a == b
+    ha, hb = torch.load(straight / "goals.pt"), torch.load(resumed / "goals.pt")
+    assert len(ha) == 4 and all(torch.equal(x["goals"], y["goals"]) for x, y in zip(ha, hb, strict=True))
+
+
+def test_goalgan_rejects_bad_overrides(tmp_path):
+    goalgan = load("goalgan")
+    with pytest.raises(SystemExit, match="method must be one of"):
+        goalgan.main(["method=nope", f"out={tmp_path}"])
+    with pytest.raises(SystemExit, match="env must be one of"):
+        goalgan.main(["env=HandReach-v0", f"out={tmp_path}"])
+    with pytest.raises(SystemExit, match="unknown config entry 'gan.nope'"):
+        goalgan.main(["gan.nope=1", f"out={tmp_path}"])
+    with pytest.raises(ValueError, match="r_min must be < r_max"):
+        goalgan.main(["r_min=0.9", "r_max=0.1", f"out={tmp_path}"])
+    with pytest.raises(ValueError, match="eps must be"):
+        goalgan.main(["method=directed_goalgan", "eps=1.5", f"out={tmp_path}", *TINY])
