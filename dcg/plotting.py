@@ -13,11 +13,20 @@ from pathlib import Path
 import torch
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
 from dcg.envs.layout import LAYOUTS, Layout, get_layout
 
-__all__ = ["draw_layout", "save_layout_png", "mean_ci", "steps_to_threshold", "plot_curves", "plot_goal_snapshots"]
+__all__ = [
+    "GOAL_LABEL_COLORS",
+    "draw_layout",
+    "mean_ci",
+    "plot_curves",
+    "plot_goal_snapshots",
+    "save_layout_png",
+    "steps_to_threshold",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -205,8 +214,18 @@ def plot_curves(
     return ax
 
 
+GOAL_LABEL_COLORS = ("#d62728", "#1f3f9f", "#2ca02c")
+"""Colours of GoalGAN's goal labels, indexed by label: too hard red, intermediate blue, mastered green."""
+
+
 def plot_goal_snapshots(
-    layout: Layout | str, goals: Sequence[torch.Tensor], cycles: Sequence[int], *, labels: Sequence[str] | None = None
+    layout: Layout | str,
+    goals: Sequence[torch.Tensor],
+    cycles: Sequence[int],
+    *,
+    labels: Sequence[str] | None = None,
+    goal_labels: Sequence[torch.Tensor] | None = None,
+    label_names: Sequence[str] = ("too hard", "intermediate", "mastered"),
 ) -> Figure:
     """One layout panel per chosen cycle with the goals of that cycle (the thesis's Figures 4.2, 4.3 and 4.9).
 
@@ -217,9 +236,21 @@ def plot_goal_snapshots(
 
     Keyword Args:
         labels (sequence of str, optional): panel titles; default ``"cycle c"``.
+        goal_labels (sequence of Tensor, optional): ``goal_labels[c]`` is the ``[n]`` integer label of each goal
+            of cycle ``c`` (GoalGAN's :data:`~dcg.samplers.TOO_HARD`, ``INTERMEDIATE``, ``MASTERED``), drawn in
+            :data:`GOAL_LABEL_COLORS` with a legend.
+        label_names (sequence of str): the legend's names of the labels.
 
     Returns:
         the figure.
+
+    Examples:
+        >>> import torch
+        >>> from dcg.plotting import plot_goal_snapshots
+        >>> goals = [torch.rand(5, 2), torch.rand(5, 2)]
+        >>> fig = plot_goal_snapshots("crossgrid", goals, [0, 1], goal_labels=[torch.tensor([0, 1, 2, 1, 0])] * 2)
+        >>> [ax.get_title() for ax in fig.axes]
+        ['cycle 1', 'cycle 2']
     """
     cols = min(len(cycles), 5)
     rows = (len(cycles) + cols - 1) // cols
@@ -230,8 +261,19 @@ def plot_goal_snapshots(
             ax.set_axis_off()
             continue
         c = cycles[i]
-        draw_layout(layout, ax, points=goals[c], title=labels[i] if labels else f"cycle {c + 1}")
-    fig.tight_layout()
+        colors = None
+        if goal_labels is not None:
+            colors = [GOAL_LABEL_COLORS[int(k)] for k in goal_labels[c].tolist()]
+        draw_layout(layout, ax, points=goals[c], point_colors=colors, title=labels[i] if labels else f"cycle {c + 1}")
+    if goal_labels is not None:
+        handles = [
+            Line2D([], [], marker="o", ls="", color=color, label=name)
+            for color, name in zip(GOAL_LABEL_COLORS, label_names, strict=False)
+        ]
+        fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False)
+        fig.tight_layout(rect=(0, 0.06, 1, 1))
+    else:
+        fig.tight_layout()
     return fig
 
 

@@ -9,43 +9,16 @@ Directed HER run over time) and ``<out>/<env>_table.md`` (env steps to 50% and 9
 table.
 """
 
-import csv
-import re
 import sys
-from collections import defaultdict
 from pathlib import Path
 
 import torch
 from matplotlib.figure import Figure
 
-from dcg.plotting import mean_ci, plot_curves, plot_goal_snapshots, steps_to_threshold
+from dcg.plotting import plot_curves, plot_goal_snapshots
+from dcg.runs import complete_runs, coverage_table, curves, load_runs
 
 ORDER = ("directed", "directed_prio", "targets", "uniform", "l2")
-
-
-def load_runs(root: Path, env: str, max_steps: float = float("inf")) -> dict[str, list[dict[str, torch.Tensor]]]:
-    runs = defaultdict(list)
-    for path in sorted(root.glob(f"{env}_*_s*/metrics.csv")):
-        match = re.fullmatch(rf"{env}_(.+)_s(\d+)", path.parent.name)
-        rows = [r for r in csv.DictReader(path.open()) if float(r["env_steps"]) <= max_steps]
-        if match and rows:
-            cols = {
-                k: torch.tensor([float(r[k]) for r in rows]) for k in ("env_steps", "coverage_space", "coverage_target")
-            }
-            runs[match.group(1)].append(cols)
-    return dict(sorted(runs.items(), key=lambda kv: ORDER.index(kv[0]) if kv[0] in ORDER else len(ORDER)))
-
-
-def complete_runs(runs: dict) -> dict:
-    """Per method, the runs as long as its longest one (runs still in progress are left out)."""
-    return {
-        m: [r for r in seeds if len(r["env_steps"]) == max(len(x["env_steps"]) for x in seeds)]
-        for m, seeds in runs.items()
-    }
-
-
-def curves_of(runs: dict, key: str) -> dict[str, tuple[torch.Tensor, torch.Tensor]]:
-    return {m: (seeds[0]["env_steps"], torch.stack([r[key] for r in seeds])) for m, seeds in runs.items()}
 
 
 def main(argv: list[str]) -> None:
@@ -53,40 +26,18 @@ def main(argv: list[str]) -> None:
     root, env = Path(args.get("root", "results/her")), args.get("env", "crossgrid")
     out = Path(args.get("out", "docs/results"))
     out.mkdir(parents=True, exist_ok=True)
-    runs = complete_runs(load_runs(root, env, float(args.get("max_steps", "inf"))))
+    runs = complete_runs(load_runs(root, env, max_steps=float(args.get("max_steps", "inf")), order=ORDER))
     if not runs:
         raise SystemExit(f"no runs found under {root} for env {env!r}")
 
     fig = Figure(figsize=(10, 4))
     ax_space, ax_target = fig.subplots(1, 2)
-    plot_curves(curves_of(runs, "coverage_space"), ax_space, ylabel="whole-space coverage", title=env)
-    plot_curves(curves_of(runs, "coverage_target"), ax_target, ylabel="target coverage", title=env)
+    plot_curves(curves(runs, "coverage_space"), ax_space, ylabel="whole-space coverage", title=env)
+    plot_curves(curves(runs, "coverage_target"), ax_target, ylabel="target coverage", title=env)
     fig.tight_layout()
     fig.savefig(out / f"{env}_coverage.png", dpi=120)
 
-    lines = [
-        "| method | seeds | env steps to 50% target coverage | reached | env steps to 90% | reached "
-        "| final target coverage | final whole-space coverage |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
-    for method, seeds in runs.items():
-        cells = []
-        for threshold in (0.5, 0.9):
-            steps = torch.tensor([steps_to_threshold(r["env_steps"], r["coverage_target"], threshold) for r in seeds])
-            reached = int((~torch.isnan(steps)).sum())
-            mean, half = mean_ci(steps)
-            text = "never" if reached == 0 else f"{mean:,.0f} ± {half:,.0f}" if reached > 1 else f"{mean:,.0f}"
-            cells += [text, f"{reached}/{len(seeds)}"]
-        for key in ("coverage_target", "coverage_space"):
-            final = torch.stack([r[key][-1] for r in seeds])
-            mean, half = mean_ci(final)
-            cells.append("n/a" if torch.isnan(mean) else f"{mean:.2f} ± {half:.2f}")
-        lines.append(f"| {method} | {len(seeds)} | " + " | ".join(cells) + " |")
-    last = int(next(iter(runs.values()))[0]["env_steps"][-1])
-    table = "\n".join(lines) + (
-        f"\n\nEnv steps: mean ± 95% CI over the seeds that reached the threshold; final coverage: at {last:,} env "
-        "steps, mean ± 95% CI over all seeds.\n"
-    )
+    table = coverage_table(runs)
     (out / f"{env}_table.md").write_text(table)
     print(table)
 

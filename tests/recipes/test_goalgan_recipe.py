@@ -96,3 +96,38 @@ def test_goalgan_rejects_bad_overrides(tmp_path):
         goalgan.main(["r_min=0.9", "r_max=0.1", f"out={tmp_path}"])
     with pytest.raises(ValueError, match="eps must be"):
         goalgan.main(["method=directed_goalgan", "eps=1.5", f"out={tmp_path}", *TINY])
+
+
+def test_goalgan_sweep_and_plot(tmp_path):
+    root, docs = tmp_path / "runs", tmp_path / "docs"
+    cmd = [
+        sys.executable,
+        str(RECIPES / "sweep.py"),
+        "recipe=goalgan",
+        "env=crossgrid",
+        "method=goalgan,uniform",
+        "seeds=0-1",
+        "jobs=2",
+        f"root={root}",
+        "iterations=2",
+        *[t for t in TINY if not t.startswith("progress")],
+    ]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "4 runs to do" in done.stdout
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert "0 runs to do (4 already done)" in again.stdout
+    plot = subprocess.run(
+        [sys.executable, str(RECIPES / "plot_goalgan.py"), f"root={root}", "env=crossgrid", f"out={docs}", "panels=2"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert plot.returncode == 0, plot.stderr
+    assert (docs / "crossgrid_goalgan_coverage.png").stat().st_size > 10_000
+    assert (docs / "crossgrid_goalgan_goals.png").stat().st_size > 10_000
+    assert (root / "crossgrid_goalgan_s1" / "goal_development.png").exists()
+    assert not (docs / "crossgrid_uniform_goals.png").exists()  # uniform goals have no labels
+    table = (docs / "crossgrid_goalgan_table.md").read_text()
+    assert "| goalgan | 2 |" in table and "| uniform | 2 |" in table
+    assert "iteration / env steps to 50% target coverage" in table

@@ -1,0 +1,136 @@
+"""Reading a sweep of recipe runs back: per-method metrics over seeds, and the coverage table of docs/results.md.
+
+A sweep (``recipes/sweep.py``) writes one folder per run, ``<root>/<env>_<method>_s<seed>/metrics.csv``. These
+helpers load the numeric columns of every run, keep the complete ones, and summarise them as a markdown table of how
+long each method took to reach 50% and 90% target coverage (mean and 95% confidence interval over seeds).
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+
+import torch
+
+from dcg.plotting import mean_ci, steps_to_threshold
+
+__all__ = ["Runs", "complete_runs", "coverage_table", "curves", "load_runs"]
+
+Runs = dict[str, list[dict[str, torch.Tensor]]]
+"""``runs[method]``: one dict per seed, column name -> float tensor over the run's evaluations."""
+
+
+def load_runs(
+    root: str | Path,
+    env: str,
+    columns: Sequence[str] = ("env_steps", "coverage_space", "coverage_target"),
+    *,
+    max_steps: float = float("inf"),
+    order: Sequence[str] = (),
+) -> Runs:
+    """Every ``<root>/<env>_<method>_s<seed>/metrics.csv``, as float tensors of ``columns``, grouped by method.
+
+    Args:
+        root (str or Path): the sweep's folder.
+        env (str): the env name in the folder names.
+        columns (sequence of str): the columns to read; each row must have them all.
+
+    Keyword Args:
+        max_steps (float): rows beyond this many env steps are left out. Default: all.
+        order (sequence of str): the methods listed first, in this order (others follow, sorted).
+
+    Returns:
+        ``runs[method]`` = list over seeds (in seed-name order) of ``{column: tensor}``.
+
+    Examples:
+        >>> import tempfile, pathlib
+        >>> root = pathlib.Path(tempfile.mkdtemp())
+        >>> run = root / "crossgrid_uniform_s0"
+        >>> run.mkdir()
+        >>> _ = (run / "metrics.csv").write_text("env_steps,coverage_target\\n10,0.5\\n20,1\\n")
+        >>> load_runs(root, "crossgrid", ["env_steps", "coverage_target"])["uniform"][0]["coverage_target"]
+        tensor([0.5000, 1.0000])
+    """
+    runs: dict[str, list] = defaultdict(list)
+    for path in sorted(Path(root).glob(f"{env}_*_s*/metrics.csv")):
+        match = re.fullmatch(rf"{re.escape(env)}_(.+)_s(\d+)", path.parent.name)
+        if not match:
+            continue
+        rows = [r for r in csv.DictReader(path.open()) if float(r["env_steps"]) <= max_steps]
+        if rows:
+            runs[match.group(1)].append({k: torch.tensor([float(r[k]) for r in rows]) for k in columns})
+
+    def rank(method: str) -> tuple[int, str]:
+        return (list(order).index(method) if method in order else len(order), method)
+
+    return {m: runs[m] for m in sorted(runs, key=rank)}
+
+
+def complete_runs(runs: Runs) -> Runs:
+    """Per method, only the runs as long as its longest one (runs still in progress are left out)."""
+    out = {}
+    for method, seeds in runs.items():
+        longest = max(len(next(iter(r.values()))) for r in seeds)
+        out[method] = [r for r in seeds if len(next(iter(r.values()))) == longest]
+    return out
+
+
+def curves(runs: Runs, key: str, x: str = "env_steps") -> dict[str, tuple[torch.Tensor, torch.Tensor]]:
+    """``{method: (x [T], y [seeds, T])}`` for :func:`dcg.plotting.plot_curves` (complete runs share their x)."""
+    return {m: (seeds[0][x], torch.stack([r[key] for r in seeds])) for m, seeds in runs.items()}
+
+
+def coverage_table(runs: Runs, *, x: Sequence[str] = ("env_steps",), thresholds: Sequence[float] = (0.5, 0.9)) -> str:
+    """A markdown table: per method, ``x`` to each threshold of target coverage, and the final coverages.
+
+    Args:
+        runs (Runs): complete runs with ``coverage_target``, ``coverage_space`` and the ``x`` columns.
+
+    Keyword Args:
+        x (sequence of str): the progress columns to report (e.g. ``("iteration", "env_steps")``); the first one
+            decides which seeds reached a threshold.
+        thresholds (sequence of float): target-coverage thresholds. Default 50% and 90%.
+
+    Returns:
+        the table and a note on how it was computed, as markdown.
+
+    Examples:
+        >>> import torch
+        >>> runs = {"a": [{"env_steps": torch.tensor([1.0, 2.0]), "coverage_target": torch.tensor([0.6, 0.9]),
+        ...                "coverage_space": torch.tensor([0.2, 0.4])}]}
+        >>> print(coverage_table(runs).splitlines()[2])
+        | a | 1 | 1 | 1/1 | 2 | 1/1 | 0.90 | 0.40 |
+    """
+    names = [name.replace("_", " ") for name in x]
+    header = ["method", "seeds"]
+    for t in thresholds:
+        header += [f"{' / '.join(names)} to {t:.0%} target coverage", "reached"]
+    header += ["final target coverage", "final whole-space coverage"]
+    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+    for method, seeds in runs.items():
+        cells = [method, str(len(seeds))]
+        for t in thresholds:
+            parts, reached = [], 0
+            for column in x:
+                values = torch.tensor([steps_to_threshold(r[column], r["coverage_target"], t) for r in seeds])
+                reached = reached or int((~torch.isnan(values)).sum())
+                mean, half = mean_ci(values)
+                if reached == 0:
+                    parts.append("never")
+                    break
+                parts.append(f"{mean:,.0f} ± {half:,.0f}" if reached > 1 else f"{mean:,.0f}")
+            cells += [" / ".join(parts), f"{reached}/{len(seeds)}"]
+        for key in ("coverage_target", "coverage_space"):
+            mean, half = mean_ci(torch.stack([r[key][-1] for r in seeds]))
+            text = f"{mean:.2f}" if len(seeds) < 2 else f"{mean:.2f} ± {half:.2f}"
+            cells.append("n/a" if torch.isnan(mean) else text)
+        lines.append("| " + " | ".join(cells) + " |")
+    last = {column: int(next(iter(runs.values()))[0][column][-1]) for column in x}
+    at = ", ".join(f"{v:,} {n}" for v, n in zip(last.values(), names, strict=True))
+    return "\n".join(lines) + (
+        f"\n\nTo a threshold: mean ± 95% CI over the seeds that reached it; final coverage: at {at}, mean ± 95% "
+        "CI over all seeds.\n"
+    )

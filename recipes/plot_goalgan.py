@@ -1,0 +1,74 @@
+"""Plots and a table from a sweep of recipes/goalgan.py runs (thesis Figures 4.2 to 4.7).
+
+    python recipes/plot_goalgan.py root=results/goalgan env=crossgrid out=docs/results [panels=10]
+
+Reads ``<root>/<env>_<method>_s<seed>/metrics.csv`` (runs shorter than their method's longest are left out) and
+writes to ``out``: ``<env>_goalgan_coverage.png`` (whole-space and target coverage over iterations, mean and 95%
+confidence interval over seeds), ``<env>_goalgan_table.md`` (iterations and env steps to 50% and 90% target coverage)
+and, for the lowest seed of each curriculum, ``<env>_<method>_goals.png``: the goals trained on at ``panels``
+iterations, coloured by label (too hard red, intermediate blue, mastered green). Every run folder also gets its own
+``goal_development.png``. Prints the table.
+"""
+
+import sys
+from pathlib import Path
+
+import torch
+from matplotlib.figure import Figure
+
+from dcg.plotting import plot_curves, plot_goal_snapshots
+from dcg.runs import complete_runs, coverage_table, curves, load_runs
+
+ORDER = ("goalgan", "directed_goalgan", "uniform")
+
+
+def goal_development(env: str, history: list[dict], panels: int) -> Figure:
+    """The labelled goals of ``panels`` iterations spread over the run (the first and the last included)."""
+    picks = sorted({int(i) for i in torch.linspace(0, len(history) - 1, panels).round().tolist()})
+    titles = [f"iteration {history[i]['iteration']}" for i in picks]
+    return plot_goal_snapshots(
+        env,
+        [h["goals"] for h in history],
+        picks,
+        labels=titles,
+        goal_labels=[h["labels"] for h in history],
+    )
+
+
+def main(argv: list[str]) -> None:
+    args = dict(arg.split("=", 1) for arg in argv)
+    root, env = Path(args.get("root", "results/goalgan")), args.get("env", "crossgrid")
+    out, panels = Path(args.get("out", "docs/results")), int(args.get("panels", "10"))
+    out.mkdir(parents=True, exist_ok=True)
+    columns = ("iteration", "env_steps", "coverage_space", "coverage_target")
+    runs = complete_runs(load_runs(root, env, columns, order=ORDER))
+    if not runs:
+        raise SystemExit(f"no runs found under {root} for env {env!r}")
+
+    fig = Figure(figsize=(10, 4))
+    ax_space, ax_target = fig.subplots(1, 2)
+    space, target = curves(runs, "coverage_space", x="iteration"), curves(runs, "coverage_target", x="iteration")
+    plot_curves(space, ax_space, xlabel="iteration", ylabel="whole-space coverage", title=env)
+    plot_curves(target, ax_target, xlabel="iteration", ylabel="target coverage", title=env)
+    fig.tight_layout()
+    fig.savefig(out / f"{env}_goalgan_coverage.png", dpi=120)
+
+    table = coverage_table(runs, x=("iteration", "env_steps"))
+    (out / f"{env}_goalgan_table.md").write_text(table)
+    print(table)
+
+    for method in ORDER[:2]:
+        run_dirs = sorted(root.glob(f"{env}_{method}_s*/goals.pt"), key=lambda p: int(p.parent.name.rsplit("_s", 1)[1]))
+        for i, path in enumerate(run_dirs):
+            history = torch.load(path)
+            if not history:
+                continue
+            fig = goal_development(env, history, panels)
+            fig.savefig(path.parent / "goal_development.png", dpi=90)
+            if i == 0:
+                fig.savefig(out / f"{env}_{method}_goals.png", dpi=90)
+    print(f"wrote {out}/{env}_goalgan_coverage.png, {env}_goalgan_table.md and the goal-development pictures")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
