@@ -3,10 +3,13 @@
     python recipes/her.py                                   # Directed HER on CrossGrid (recipes/configs/her.yaml)
     python recipes/her.py goals=targets seed=3 cycles=50    # any config entry can be overridden as key=value
     python recipes/her.py resume=results/her/crossgrid_directed_s0   # continue an interrupted run
+    python recipes/her.py config=recipes/configs/her_hand_reach.yaml goals=directed   # Shadow Hand thumbs-up
 
 Each cycle collects ``n_envs`` episodes in parallel with a stock TorchRL ``Collector`` over
-``TransformedEnv(GridEnv, ResetGoal(proposer))``, stores them in a ``TensorDictReplayBuffer`` whose
-``HindsightSampler`` + ``HindsightRelabel`` replay future achieved goals, and runs ``updates`` DDPG steps
+``TransformedEnv(<env>, ResetGoal(proposer))`` (``<env>``: a batched grid env, or for a gymnasium GoalEnv id a
+``GoalEnvBatch``, or a ``ParallelEnv`` of ``workers`` of them; see ``dcg.tasks``), stores them in a
+``TensorDictReplayBuffer`` whose ``HindsightSampler`` + ``HindsightRelabel`` replay future achieved goals, and runs
+``updates`` DDPG steps
 (``HERDDPGLoss``: TorchRL's ``DDPGLoss`` with clipped targets and an action penalty). The proposer sees each
 cycle's episodes (``proposer.observe``): Directed HER rates their achieved goals with the target discriminator and
 keeps the best of each episode as next cycle's initial goals. Every ``eval_every`` cycles the deterministic policy's
@@ -19,33 +22,30 @@ import logging
 import sys
 import time
 from pathlib import Path
-from types import SimpleNamespace
 
-import gymnasium
 import torch
 import yaml
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-from torchrl.envs import DoubleToFloat, GymEnv, SerialEnv, TransformedEnv
+from torchrl.envs import TransformedEnv
 from torchrl.modules import MLP, TanhModule, ValueOperator
 from torchrl.objectives import SoftUpdate
 from tqdm import tqdm
 
 from dcg.checkpoint import write_folder_atomically
 from dcg.config import load_config
-from dcg.envs import LAYOUTS, get_layout, make_grid_env
-from dcg.evaluation import coverage, grid_goal_sets
+from dcg.evaluation import coverage
 from dcg.modules import HERExploration, RunningNormalizer, TargetDiscriminator, normalized_input
 from dcg.objectives import HERDDPGLoss
-from dcg.reward import GoalEnvReward
 from dcg.samplers import (
     DirectedHERProposer,
+    FixedGoalProposer,
     HindsightSampler,
     NearestAchievedGoalProposer,
     TargetGoalProposer,
-    UniformGoalProposer,
 )
+from dcg.tasks import make_task
 from dcg.transforms import HindsightRelabel, ResetGoal
 
 logger = logging.getLogger("recipes.her")
@@ -74,67 +74,6 @@ def load_her_config(argv: list[str]) -> dict:
     return cfg
 
 
-def build_task(cfg: dict) -> SimpleNamespace:
-    """The env factory, horizon, reward, targets and evaluation goal sets of ``cfg["env"]``.
-
-    ``crossgrid`` / ``mazegrid``: dcg's batched grid envs; ``n_targets`` training targets drawn from the target region,
-    evaluation on 100 uniform feasible goals ("space") and 50 target-region goals ("target"). Any other value is a
-    gymnasium GoalEnv id (dict observations with ``observation``, ``achieved_goal``, ``desired_goal`` and a vectorised
-    ``compute_reward``), run as a ``SerialEnv`` of ``GymEnv`` with float64 entries cast to float32; its targets come
-    from ``targets_file``: a ``torch.save``d tensor ``[m, goal_dim]`` or a dict with ``train`` and ``validation``
-    tensors (evaluation then covers the validation targets as "target").
-    """
-    if cfg["env"] in LAYOUTS:
-        layout = get_layout(cfg["env"])
-        probe = make_grid_env(layout)
-        return SimpleNamespace(
-            make_base=lambda n, seed: make_grid_env(layout, batch_size=n, seed=seed),
-            horizon=probe.horizon,
-            reward_fn=probe.reward_fn,
-            obs_dim=8,
-            goal_dim=2,
-            action_dim=2,
-            targets=layout.sample_target(cfg["n_targets"], generator=torch.Generator().manual_seed(cfg["seed"])),
-            eval_goals=grid_goal_sets(
-                layout, n_space=cfg["n_eval_space"], n_target=cfg["n_eval_target"], seed=cfg["eval_seed"]
-            ),
-            uniform_proposer=lambda seed: UniformGoalProposer(
-                layout.low, layout.high, goal_dim=2, feasible=layout.is_feasible, seed=seed
-            ),
-        )
-    if not cfg["targets_file"]:
-        raise SystemExit(f"env={cfg['env']} (a gymnasium id) needs targets_file=<torch file of [m, goal_dim] goals>")
-    loaded = torch.load(cfg["targets_file"])
-    train, validation = (loaded["train"], loaded["validation"]) if isinstance(loaded, dict) else (loaded, loaded)
-    gym_env = gymnasium.make(cfg["env"])
-    spec = gym_env.spec
-    horizon = cfg["horizon"] or (spec.max_episode_steps if spec else None) or getattr(gym_env.unwrapped, "horizon", 0)
-    if not horizon:
-        raise SystemExit(f"could not tell the episode length of {cfg['env']}: pass horizon=<steps>")
-    space = gym_env.observation_space
-    low, high = space["desired_goal"].low, space["desired_goal"].high
-
-    def one_env():
-        return TransformedEnv(GymEnv(cfg["env"]), DoubleToFloat())
-
-    def uniform(seed):
-        if not (torch.isfinite(torch.as_tensor(low)).all() and torch.isfinite(torch.as_tensor(high)).all()):
-            raise SystemExit(f"goals=uniform needs a bounded goal space; {cfg['env']}'s is unbounded")
-        return UniformGoalProposer(torch.as_tensor(low).float(), torch.as_tensor(high).float(), seed=seed)
-
-    return SimpleNamespace(
-        make_base=lambda n, seed: SerialEnv(n, one_env),
-        horizon=int(horizon),
-        reward_fn=GoalEnvReward(gym_env),
-        obs_dim=space["observation"].shape[-1],
-        goal_dim=space["desired_goal"].shape[-1],
-        action_dim=gym_env.action_space.shape[-1],
-        targets=train.float(),
-        eval_goals={"target": validation.float()},
-        uniform_proposer=uniform,
-    )
-
-
 def main(argv: list[str]) -> dict:
     cfg = load_her_config(argv)
     out = Path(cfg["out"])
@@ -147,7 +86,19 @@ def main(argv: list[str]) -> dict:
     torch.set_flush_denormal(True)  # Adam's moments drift into subnormal floats, which slow updates by up to ~17 %
 
     # -- environment, goals and targets ------------------------------------------------------------------------
-    task = build_task(cfg)
+    try:
+        task = make_task(
+            cfg["env"],
+            seed=cfg["seed"],
+            n_targets=cfg["n_targets"],
+            targets_file=cfg["targets_file"],
+            horizon=cfg["horizon"],
+            n_eval_space=cfg["n_eval_space"],
+            n_eval_target=cfg["n_eval_target"],
+            eval_seed=cfg["eval_seed"],
+        )
+    except ValueError as error:
+        raise SystemExit(str(error)) from error
     horizon, reward_fn, targets = task.horizon, task.reward_fn, task.targets
     gamma = cfg["gamma"] or 1 - 1 / horizon
 
@@ -170,10 +121,11 @@ def main(argv: list[str]) -> dict:
     else:
         proposer = task.uniform_proposer(cfg["seed"])
 
-    def make_env(n: int, goal_proposer) -> TransformedEnv:
-        return TransformedEnv(task.make_base(n, cfg["seed"]), ResetGoal(goal_proposer, reward_fn=reward_fn))
+    def make_env(n: int, goal_proposer, workers: int = 1) -> TransformedEnv:
+        base = task.make_base(n, cfg["seed"], workers)
+        return TransformedEnv(base, ResetGoal(goal_proposer, reward_fn=reward_fn))
 
-    env = make_env(cfg["n_envs"], proposer)
+    env = make_env(cfg["n_envs"], proposer, cfg["workers"])  # evaluation envs run in this process
     obs_dim, goal_dim = task.obs_dim, task.goal_dim
 
     # -- actor, critic, loss: inputs normalised by running statistics shared by online and target nets ---------
@@ -270,9 +222,11 @@ def main(argv: list[str]) -> dict:
 
         wandb_logger = WandbLogger(exp_name=out.name, offline=cfg["wandb_mode"] == "offline", save_dir=str(out))
 
+    eval_goals = torch.cat(list(task.eval_goals.values()))
+    eval_env = make_env(len(eval_goals), FixedGoalProposer(eval_goals))  # built once: hand sims take seconds to build
+
     def evaluate() -> dict:  # all goal sets in one batched rollout, then split
-        goals = torch.cat(list(task.eval_goals.values()))
-        _, reached = coverage(make_env, actor, goals, max_steps=horizon)
+        _, reached = coverage(eval_env, actor, eval_goals, max_steps=horizon)
         parts = reached.split([len(g) for g in task.eval_goals.values()])
         return {
             f"coverage_{name}": part.float().mean().item() for name, part in zip(task.eval_goals, parts, strict=True)
@@ -323,7 +277,7 @@ def main(argv: list[str]) -> dict:
     for cycle, data in enumerate(collector, start=start_cycle):
         data["collector", "traj_ids"] += traj_offset
         next_traj_id = int(data["collector", "traj_ids"].max()) + 1
-        initial_goals.append(data["desired_goal"][:, 0].clone())
+        initial_goals.append(data["desired_goal"][..., 0, :].reshape(-1, goal_dim).clone())
         proposer.observe(data)
         obs_norm.update(data["observation"])
         goal_norm.update(torch.cat([data["desired_goal"], data["next", "achieved_goal"]]))

@@ -9,6 +9,7 @@ out: null               # default: results/her/<env>_<goals>_s<seed>
 
 # collection: one cycle = n_envs episodes collected in parallel, then `updates` gradient steps
 n_envs: 10
+workers: 1              # gymnasium ids: collection processes (a ParallelEnv of that many GoalEnvBatch); 1: in-process
 cycles: 100
 updates: 40
 batch_size: 256

@@ -1,0 +1,177 @@
+"""A *task*: what a recipe needs to know about an env to train and evaluate goal-conditioned agents on it.
+
+:func:`make_task` turns an env name into a :class:`Task`: a factory of batched TorchRL envs, the horizon, the goal
+reward, the sizes of observation, goal and action, the training targets, the evaluation goal sets and a uniform goal
+proposer. Two kinds of env:
+
+* ``"crossgrid"`` / ``"mazegrid"``: dcg's batched grid envs; ``n_targets`` training targets drawn from the target
+  region; evaluation on ``n_eval_space`` uniform feasible goals (``"space"``) and ``n_eval_target`` target-region
+  goals (``"target"``).
+* any other name is a gymnasium GoalEnv id (dict observations with ``observation``, ``achieved_goal``,
+  ``desired_goal`` and a vectorised ``compute_reward``; dcg's Shadow Hand ids, Fetch, ...), run as a
+  :class:`~dcg.envs.GoalEnvBatch` (several simulations in one process) or, with ``workers > 1``, a
+  :class:`~torchrl.envs.ParallelEnv` of ``workers`` of them. Its targets come from ``targets_file``: a
+  ``torch.save``d tensor ``[m, goal_dim]`` or a dict with ``train`` and ``validation`` tensors; evaluation covers the
+  validation targets (``"target"``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import torch
+from torchrl.envs import EnvBase, ParallelEnv
+
+from dcg.envs import LAYOUTS, get_layout, make_grid_env
+from dcg.envs.goal_env_batch import GoalEnvBatch
+from dcg.envs.layout import Layout
+from dcg.evaluation import grid_goal_sets
+from dcg.reward import GoalEnvReward, GoalReward
+from dcg.samplers import UniformGoalProposer
+
+__all__ = ["Task", "make_task"]
+
+
+@dataclass
+class Task:
+    """An env and its goals, as :func:`make_task` builds them.
+
+    Attributes:
+        name (str): the env name.
+        make_base (callable): ``make_base(n, seed, workers=1) -> EnvBase`` of batch ``[n]`` (``[workers, n //
+            workers]`` for a ``ParallelEnv``), without goal transform.
+        horizon (int): steps per episode.
+        reward_fn (GoalReward or GoalEnvReward): the sparse goal reward.
+        obs_dim, goal_dim, action_dim (int): the sizes.
+        targets (tensor [m, goal_dim]): the training targets.
+        eval_goals (dict of str to tensor): the evaluation goal sets, by name.
+        low, high (tensor [goal_dim] or None): the goal box, where it is bounded.
+        layout (Layout or None): the grid layout, for grids.
+    """
+
+    name: str
+    make_base: Callable[..., EnvBase]
+    horizon: int
+    reward_fn: GoalReward | GoalEnvReward
+    obs_dim: int
+    goal_dim: int
+    action_dim: int
+    targets: torch.Tensor
+    eval_goals: dict[str, torch.Tensor]
+    low: torch.Tensor | None = None
+    high: torch.Tensor | None = None
+    layout: Layout | None = field(default=None, repr=False)
+
+    def uniform_proposer(self, seed: int | None = None) -> UniformGoalProposer:
+        """Uniform goals over the goal box (the feasible part of a grid's)."""
+        if self.low is None or self.high is None:
+            raise ValueError(f"uniform goals need a bounded goal space; {self.name}'s is unbounded")
+        feasible = self.layout.is_feasible if self.layout is not None else None
+        return UniformGoalProposer(self.low, self.high, goal_dim=self.goal_dim, feasible=feasible, seed=seed)
+
+
+def _load_targets(path: str | Path) -> tuple[torch.Tensor, torch.Tensor]:
+    loaded = torch.load(path)
+    train, validation = (loaded["train"], loaded["validation"]) if isinstance(loaded, dict) else (loaded, loaded)
+    return torch.as_tensor(train).float(), torch.as_tensor(validation).float()
+
+
+def make_task(
+    env: str,
+    *,
+    seed: int = 0,
+    n_targets: int = 100,
+    targets_file: str | Path | None = None,
+    horizon: int | None = None,
+    n_eval_space: int = 100,
+    n_eval_target: int = 50,
+    eval_seed: int = 1234,
+) -> Task:
+    """The :class:`Task` of ``env`` (see the module docstring).
+
+    Args:
+        env (str): ``"crossgrid"``, ``"mazegrid"`` or a gymnasium GoalEnv id.
+
+    Keyword Args:
+        seed (int): seeds the grids' training targets. Default ``0``.
+        n_targets (int): grids: the number of training targets. Default ``100``.
+        targets_file (str or Path, optional): gymnasium ids: the targets (required).
+        horizon (int, optional): gymnasium ids: the episode length. Default: the id's ``max_episode_steps``.
+        n_eval_space, n_eval_target (int): grids: the sizes of the evaluation sets. Defaults ``100`` and ``50``.
+        eval_seed (int): grids: seeds the evaluation sets. Default ``1234``.
+
+    Returns:
+        the task.
+
+    Raises:
+        ValueError: for a gymnasium id without ``targets_file`` or without a known episode length.
+
+    Examples:
+        >>> from dcg.tasks import make_task
+        >>> task = make_task("crossgrid", n_targets=10)
+        >>> task.horizon, task.obs_dim, task.goal_dim, task.targets.shape, sorted(task.eval_goals)
+        (150, 8, 2, torch.Size([10, 2]), ['space', 'target'])
+        >>> task.make_base(4, 0).batch_size
+        torch.Size([4])
+    """
+    if env in LAYOUTS:
+        layout = get_layout(env)
+        probe = make_grid_env(layout)
+
+        def make_grid(n: int, seed: int, workers: int = 1) -> EnvBase:
+            return make_grid_env(layout, batch_size=n, seed=seed)  # batched torch: one process is fastest
+
+        return Task(
+            name=env,
+            make_base=make_grid,
+            horizon=probe.horizon,
+            reward_fn=probe.reward_fn,
+            obs_dim=8,
+            goal_dim=2,
+            action_dim=2,
+            targets=layout.sample_target(n_targets, generator=torch.Generator().manual_seed(seed)),
+            eval_goals=grid_goal_sets(layout, n_space=n_eval_space, n_target=n_eval_target, seed=eval_seed),
+            low=torch.full((2,), layout.low),
+            high=torch.full((2,), layout.high),
+            layout=layout,
+        )
+    if not targets_file:
+        raise ValueError(f"env={env} (a gymnasium id) needs targets_file=<torch file of [m, goal_dim] goals>")
+    train, validation = _load_targets(targets_file)
+    gym_env = gymnasium.make(env)
+    spec = gym_env.spec
+    horizon = horizon or (spec.max_episode_steps if spec else None) or getattr(gym_env.unwrapped, "horizon", 0)
+    if not horizon:
+        raise ValueError(f"could not tell the episode length of {env}: pass horizon=<steps>")
+    space = gym_env.observation_space
+    goal_space = space["desired_goal"]
+    low, high = (torch.as_tensor(np.asarray(b), dtype=torch.float32) for b in (goal_space.low, goal_space.high))
+    bounded = bool(torch.isfinite(low).all() and torch.isfinite(high).all())
+
+    def make_gym(n: int, seed: int, workers: int = 1) -> EnvBase:
+        if workers <= 1:
+            return GoalEnvBatch(env, n, max_episode_steps=horizon, seed=seed)
+        if n % workers:
+            raise ValueError(f"n_envs ({n}) must be a multiple of workers ({workers})")
+        per = n // workers
+        parallel = ParallelEnv(workers, lambda: GoalEnvBatch(env, per, max_episode_steps=horizon), num_threads=1)
+        parallel.set_seed(seed)
+        return parallel
+
+    return Task(
+        name=env,
+        make_base=make_gym,
+        horizon=int(horizon),
+        reward_fn=GoalEnvReward(gym_env),
+        obs_dim=space["observation"].shape[-1],
+        goal_dim=space["desired_goal"].shape[-1],
+        action_dim=gym_env.action_space.shape[-1],
+        targets=train,
+        eval_goals={"target": validation},
+        low=low if bounded else None,
+        high=high if bounded else None,
+    )

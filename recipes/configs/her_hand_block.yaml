@@ -1,0 +1,13 @@
+# Cube rotation by 90 degrees about x on the Shadow Hand (thesis section 4.2.3): recipes/configs/her.yaml (OpenAI
+# baselines' HER defaults) with the thesis's changes. One cycle is one of the thesis's iterations: 50 episodes
+# (collected in parallel), then 20 updates of batch 128 per episode (1000, after the 50 episodes).
+base: her.yaml
+env: dcg/HandBlockRotateX-v0
+targets_file: dcg/envs/data/hand_block_rotate_x.pt    # 75 training / 25 validation rotated-cube goals
+n_envs: 50
+workers: 2
+updates: 1000
+batch_size: 128
+cycles: 50
+eval_every: 1
+checkpoint_every: 5
