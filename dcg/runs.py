@@ -129,7 +129,7 @@ def coverage_table(runs: Runs, *, x: Sequence[str] = ("env_steps",), thresholds:
             cells.append("n/a" if torch.isnan(mean) else text)
         lines.append("| " + " | ".join(cells) + " |")
     last = {column: int(next(iter(runs.values()))[0][column][-1]) for column in x}
-    at = ", ".join(f"{v:,} {n}" for v, n in zip(last.values(), names, strict=True))
+    at = ", ".join(f"{v:,} {n if n.endswith('s') else n + 's'}" for v, n in zip(last.values(), names, strict=True))
     return "\n".join(lines) + (
         f"\n\nTo a threshold: mean ± 95% CI over the seeds that reached it; final coverage: at {at}, mean ± 95% "
         "CI over all seeds.\n"

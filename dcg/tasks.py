@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import gymnasium
@@ -26,8 +27,7 @@ import numpy as np
 import torch
 from torchrl.envs import EnvBase, ParallelEnv
 
-from dcg.envs import LAYOUTS, get_layout, make_grid_env
-from dcg.envs.goal_env_batch import GoalEnvBatch
+from dcg.envs import LAYOUTS, GoalEnvBatch, get_layout, make_grid_env
 from dcg.envs.layout import Layout
 from dcg.evaluation import grid_goal_sets
 from dcg.reward import GoalEnvReward, GoalReward
@@ -158,7 +158,7 @@ def make_task(
         if n % workers:
             raise ValueError(f"n_envs ({n}) must be a multiple of workers ({workers})")
         per = n // workers
-        parallel = ParallelEnv(workers, lambda: GoalEnvBatch(env, per, max_episode_steps=horizon), num_threads=1)
+        parallel = ParallelEnv(workers, partial(GoalEnvBatch, env, per, max_episode_steps=horizon), num_threads=1)
         parallel.set_seed(seed)
         return parallel
 

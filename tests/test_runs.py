@@ -31,4 +31,4 @@ def test_load_order_complete_and_table(tmp_path):
     # b: 50% at iterations 2 and 1 (mean 1.5, t(1) CI 6.35), 90% at 3 and 2; a never gets there
     assert b.startswith("| b | 2 | 2 ± 6 / 150 ± 635 | 2/2 | 2 ± 6 / 250 ± 635 | 2/2 | 0.92 ± 0.32 | 0.35 ± 0.64 |")
     assert a == "| a | 1 | never | 0/1 | never | 0/1 | 0.10 | 0.60 |"
-    assert "at 3 iteration, 300 env steps" in lines[-1]
+    assert "at 3 iterations, 300 env steps" in lines[-1]

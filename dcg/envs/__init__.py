@@ -1,5 +1,6 @@
 """dcg's goal-conditioned environments."""
 
+from dcg.envs.goal_env_batch import GoalEnvBatch
 from dcg.envs.grid import CrossGrid, GridEnv, MazeGrid, grid_observation, make_grid_env, point_mass_step
 from dcg.envs.layout import CROSSGRID, LAYOUTS, MAZEGRID, Layout, get_layout
 
@@ -8,6 +9,7 @@ __all__ = [
     "LAYOUTS",
     "MAZEGRID",
     "CrossGrid",
+    "GoalEnvBatch",
     "GridEnv",
     "Layout",
     "MazeGrid",

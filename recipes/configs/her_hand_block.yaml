@@ -5,7 +5,7 @@ base: her.yaml
 env: dcg/HandBlockRotateX-v0
 targets_file: dcg/envs/data/hand_block_rotate_x.pt    # 75 training / 25 validation rotated-cube goals
 n_envs: 50
-workers: 2
+workers: 1              # collection processes; on 2 busy cores a ParallelEnv was slower (docs/benchmarks.md)
 updates: 1000
 batch_size: 128
 cycles: 50

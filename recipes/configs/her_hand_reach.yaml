@@ -6,7 +6,7 @@ base: her.yaml
 env: dcg/HandReachThumbsUp-v0
 targets_file: dcg/envs/data/hand_reach_thumbs_up.pt   # 75 training / 25 validation thumbs-up goals
 n_envs: 25
-workers: 2              # collection processes (ParallelEnv); 1 collects in the main process
+workers: 1              # collection processes; on 2 busy cores a ParallelEnv was slower (docs/benchmarks.md)
 updates: 500
 batch_size: 128
 cycles: 50

@@ -1,0 +1,291 @@
+"""Tests of GoalEnvBatch: k gymnasium GoalEnvs as one batched TorchRL env that takes its goal from the step input."""
+
+from __future__ import annotations
+
+from functools import partial
+
+import gymnasium
+import numpy as np
+import pytest
+import torch
+from torchrl.collectors import Collector
+from torchrl.envs import Compose, ParallelEnv, RewardSum, SerialEnv, StepCounter, TransformedEnv
+from torchrl.envs.utils import check_env_specs
+
+import dcg  # noqa: F401  (registers the ids)
+from dcg.envs.goal_env_batch import GoalEnvBatch
+from dcg.reward import GoalReward
+from dcg.samplers import FixedGoalProposer
+from dcg.transforms import ResetGoal
+
+GRID = "dcg/CrossGrid-v0"
+REACH, BLOCK = "dcg/HandReachThumbsUp-v0", "dcg/HandBlockRotateX-v0"
+GRID_REWARD = GoalReward(0.02, squared=True)  # CrossGrid's reward
+# CrossGrid starts at (0, 0) and moves at most 0.01 per step: goal 0 is reached at once, the others are far
+GOALS = torch.tensor([[0.0, 0.05], [0.5, 0.0], [0.0, -0.5], [-0.5, 0.0], [0.05, 0.0], [0.0, 0.5]])
+
+
+def _actions(steps: int, shape: tuple[int, ...], seed: int = 0) -> torch.Tensor:
+    return torch.rand(steps, *shape, generator=torch.Generator().manual_seed(seed)) * 2 - 1
+
+
+def _step_all(env, actions: torch.Tensor):
+    """Step ``env`` through ``actions`` with step_and_maybe_reset; the stacked step outputs."""
+    td, out = env.reset(), []
+    for action in actions:
+        td["action"] = action
+        data, td = env.step_and_maybe_reset(td)
+        out.append(data.clone())
+    return torch.stack(out, -1)
+
+
+def _check_grid_goals(data, goals: torch.Tensor) -> None:
+    """``data`` [..., T] of CrossGrid under the fixed goals ``goals`` [..., 2]: observed, rewarded, succeeded."""
+    assert (data["desired_goal"] == goals[..., None, :]).all()
+    assert (data["next", "desired_goal"] == goals[..., None, :]).all()
+    reward, success = GRID_REWARD.reward_and_success(data["next", "achieved_goal"], data["next", "desired_goal"])
+    assert torch.equal(data["next", "reward"], reward)
+    assert torch.equal(data["next", "success"].squeeze(-1), success)
+
+
+# -- specs -----------------------------------------------------------------------------------------------------------
+def test_specs_grid() -> None:
+    env = GoalEnvBatch(GRID, 3, seed=0)
+    check_env_specs(env)
+    assert env.batch_size == torch.Size([3]) and env.horizon == 150
+    for key in ("observation", "achieved_goal", "desired_goal"):
+        assert env.observation_spec[key].dtype == torch.float32
+    assert env.observation_spec["success"].dtype == torch.bool and env.observation_spec["success"].shape == (3, 1)
+    assert list(env.state_spec.keys()) == ["desired_goal"]
+    assert env.reward_spec.shape == (3, 1) and env.action_spec.shape == (3, 2)
+    assert set(env.full_done_spec.keys()) == {"done", "terminated", "truncated"}
+
+
+@pytest.mark.parametrize("env_id, shapes", [(REACH, (63, 15, 50)), (BLOCK, (61, 7, 75))])
+def test_specs_hand(env_id: str, shapes: tuple[int, int, int]) -> None:
+    pytest.importorskip("gymnasium_robotics")
+    obs_dim, goal_dim, horizon = shapes
+    env = GoalEnvBatch(env_id, 2, seed=0)
+    check_env_specs(env)
+    assert env.horizon == horizon and env.action_spec.shape == (2, 20)
+    assert env.observation_spec["observation"].shape == (2, obs_dim)
+    assert env.state_spec["desired_goal"].shape == (2, goal_dim)
+    assert all(type(sim) is type(sim.unwrapped) for sim in env.sims)  # no gymnasium wrappers on an id's sims
+
+
+def test_factory_and_errors() -> None:
+    env = GoalEnvBatch(lambda: gymnasium.make(GRID), 2, seed=0)
+    assert env.horizon == 150 and env.rollout(3).shape == (2, 3)
+    assert GoalEnvBatch(GRID, 1, max_episode_steps=7).horizon == 7
+    with pytest.raises(TypeError, match="Dict observation space"):
+        GoalEnvBatch("CartPole-v1", 1)
+    with pytest.raises(TypeError, match="gymnasium id or a callable"):
+        GoalEnvBatch(3, 1)
+    with pytest.raises(ValueError, match="num_envs"):
+        GoalEnvBatch(GRID, 0)
+    with pytest.raises(ValueError, match="max_episode_steps"):
+        GoalEnvBatch(GRID, 1, max_episode_steps=0)
+    with pytest.raises(RuntimeError, match="reset"):
+        GoalEnvBatch(GRID, 1).rand_step()
+
+
+# -- stepping against gymnasium ----------------------------------------------------------------------------------
+@pytest.mark.parametrize("env_id, steps", [(GRID, 160), (REACH, 12), (BLOCK, 8)])
+def test_matches_gymnasium(env_id: str, steps: int) -> None:
+    if env_id != GRID:
+        pytest.importorskip("gymnasium_robotics")
+    k, seed = 2, 11
+    env = GoalEnvBatch(env_id, k, seed=seed)
+    peers = [gymnasium.make(env_id) for _ in range(k)]
+    first = [peer.reset(seed=seed + i)[0] for i, peer in enumerate(peers)]
+    td = env.reset()
+    for key in ("observation", "achieved_goal", "desired_goal"):
+        assert np.array_equal(td[key].numpy(), np.stack([obs[key] for obs in first]).astype(np.float32))
+    actions = _actions(steps, (k, *env.action_spec.shape[1:])).numpy()
+    for t, action in enumerate(actions, 1):
+        td["action"] = torch.from_numpy(action)
+        data, td = env.step_and_maybe_reset(td)
+        for i, peer in enumerate(peers):
+            obs, reward, terminated, truncated, info = peer.step(action[i])
+            for key in ("observation", "achieved_goal", "desired_goal"):
+                assert np.array_equal(data["next", key][i].numpy(), obs[key].astype(np.float32)), (t, i, key)
+            assert data["next", "reward"][i].item() == reward
+            assert data["next", "success"][i].item() == bool(info["is_success"])
+            assert data["next", "terminated"][i].item() == terminated
+            assert data["next", "truncated"][i].item() == truncated
+            if terminated or truncated:
+                obs, _ = peer.reset()
+                assert np.array_equal(td["observation"][i].numpy(), obs["observation"].astype(np.float32))
+
+
+def test_seeding() -> None:
+    def goals(seed: int) -> torch.Tensor:
+        env = GoalEnvBatch(GRID, 3)
+        env.set_seed(seed)
+        return env.reset()["desired_goal"]  # CrossGrid's own goals are drawn from each sim's np_random
+
+    assert torch.equal(goals(5), goals(5))
+    assert not torch.equal(goals(5), goals(6))
+    assert len({tuple(goal.tolist()) for goal in goals(5)}) == 3  # each sim seeded differently
+    assert torch.equal(goals(5)[1:], goals(6)[:2])  # sim i gets seed + i, as gymnasium's vector envs
+    env = GoalEnvBatch(GRID, 2, seed=3)
+    first = env.reset()["desired_goal"]
+    assert not torch.equal(env.reset()["desired_goal"], first)  # the seed is used once, then the sims' RNG goes on
+
+
+# -- episodes --------------------------------------------------------------------------------------------------------
+def test_partial_reset() -> None:
+    env = GoalEnvBatch(GRID, 3, seed=0, max_episode_steps=6)
+    td = env.reset()
+    start = td.clone()
+    for action in _actions(4, (3, 2)):
+        td["action"] = action
+        td = env.step(td)["next"].clone()
+    moved = td.clone()
+    td["_reset"] = torch.tensor([[True], [False], [True]])
+    td = env.reset(td)
+    for key in ("observation", "achieved_goal"):
+        assert torch.equal(td[key][[0, 2]], start[key][[0, 2]])  # back at the start
+        assert torch.equal(td[key][1], moved[key][1])
+    assert not torch.equal(td["desired_goal"][[0, 2]], start["desired_goal"][[0, 2]])  # new own goals
+    assert torch.equal(td["desired_goal"][1], moved["desired_goal"][1])
+    assert not td["done"].any()
+    truncated = []
+    for action in _actions(6, (3, 2), seed=1):  # env 1 has 2 steps left, envs 0 and 2 six
+        td["action"] = action
+        out = env.step(td)["next"]
+        truncated.append(out["truncated"].squeeze(-1).tolist())
+        td = out.clone()
+    assert [row[1] for row in truncated] == [False, True, True, True, True, True]
+    assert [row[0] for row in truncated] == [False] * 5 + [True] == [row[2] for row in truncated]
+    td["_reset"] = torch.tensor([[False], [True], [False]])
+    td = env.reset(td)
+    assert td["truncated"].squeeze(-1).tolist() == [True, False, True]  # the rows not reset are the input's
+    assert torch.equal(td["observation"][1], start["observation"][1])
+
+
+def test_partial_step() -> None:
+    env = GoalEnvBatch(GRID, 3, seed=0, max_episode_steps=2)
+    td = env.reset()
+    td["action"] = torch.ones(3, 2)
+    td = env.step(td)["next"].clone()
+    before = td.clone()
+    td["action"] = torch.ones(3, 2)
+    td["_step"] = torch.tensor([True, False, True])
+    out = env.step(td)["next"]
+    assert torch.equal(out["observation"][1], before["observation"][1]) and out["reward"][1].item() == 0.0
+    assert not torch.equal(out["observation"][[0, 2]], before["observation"][[0, 2]])
+    assert out["truncated"].squeeze(-1).tolist() == [True, False, True]  # env 1 has one step left
+    td = out.clone()
+    td["action"] = torch.ones(3, 2)
+    assert env.step(td)["next", "truncated"].squeeze(-1).tolist() == [True, True, True]
+
+
+def test_truncation_at_horizon() -> None:
+    env = GoalEnvBatch(GRID, 2, seed=0, max_episode_steps=7)
+    rollout = env.rollout(20, break_when_any_done=False)  # auto-resets on truncation
+    truncated = rollout["next", "truncated"].squeeze(-1)
+    expected = torch.zeros(20, dtype=torch.bool)
+    expected[[6, 13]] = True
+    assert (truncated == expected).all()
+    assert torch.equal(rollout["next", "done"], rollout["next", "truncated"])
+    assert not rollout["next", "terminated"].any()
+    start = rollout["observation"][:, 0]
+    assert torch.equal(rollout["observation"][:, 7], start) and torch.equal(rollout["observation"][:, 14], start)
+
+
+def test_hand_truncates_at_its_max_episode_steps() -> None:
+    pytest.importorskip("gymnasium_robotics")
+    env = GoalEnvBatch(REACH, 1, seed=0)
+    rollout = env.rollout(60, break_when_any_done=False)
+    assert rollout["next", "truncated"][0, :, 0].nonzero().flatten().tolist() == [49]
+
+
+# -- the injected goal -----------------------------------------------------------------------------------------------
+def test_reset_goal_alone() -> None:
+    base = GoalEnvBatch(GRID, 4, seed=0)
+    env = TransformedEnv(base, ResetGoal(FixedGoalProposer(GOALS[:4])))
+    check_env_specs(env)
+    data = env.rollout(5)
+    _check_grid_goals(data, GOALS[:4])
+    assert torch.equal(base.sim_goals(), GOALS[:4])
+    assert [sim.goal.tolist() for sim in base.unwrapped_sims] == GOALS[:4].tolist()
+    assert data["next", "success"][0].all() and not data["next", "success"][1:].any()
+
+
+def test_goal_edited_in_place() -> None:
+    env = GoalEnvBatch(GRID, 2, seed=0)
+    td = env.reset()
+    td["desired_goal"][0] = GOALS[0]  # written into the reset output's own tensor
+    td["action"] = torch.zeros(2, 2)
+    out = env.step(td)["next"]
+    assert torch.equal(env.sim_goals()[0], GOALS[0]) and torch.equal(out["desired_goal"][0], GOALS[0])
+    assert out["reward"][0].item() == 0.0 and out["success"][0].item()
+
+
+def test_reset_goal_in_compose() -> None:
+    base = GoalEnvBatch(GRID, 4, seed=0)
+    env = TransformedEnv(base, Compose(StepCounter(), ResetGoal(FixedGoalProposer(GOALS[:4])), RewardSum()))
+    check_env_specs(env)
+    data = env.rollout(5)
+    _check_grid_goals(data, GOALS[:4])
+    assert torch.equal(base.sim_goals(), GOALS[:4])
+    assert data["next", "episode_reward"][:, -1, 0].tolist() == [0.0, -5.0, -5.0, -5.0]
+
+
+def test_reset_goal_serial_env() -> None:
+    env = TransformedEnv(SerialEnv(2, partial(GoalEnvBatch, GRID, 2)), ResetGoal(FixedGoalProposer(GOALS[:4])))
+    check_env_specs(env)
+    goals = GOALS[:4].reshape(2, 2, 2)
+    data = env.rollout(4)
+    assert data.shape == (2, 2, 4)
+    _check_grid_goals(data, goals)
+    assert torch.equal(torch.stack(env.base_env.sim_goals()), goals)
+    env.close()
+
+
+def test_reset_goal_parallel_env() -> None:
+    env = TransformedEnv(
+        ParallelEnv(2, partial(GoalEnvBatch, GRID, 2, max_episode_steps=3)), ResetGoal(FixedGoalProposer(GOALS))
+    )
+    try:
+        data = _step_all(env, _actions(5, (2, 2, 2)))  # reset at step 3: the next goals of the cycle
+        first, second = GOALS[:4].reshape(2, 2, 2), GOALS[[4, 5, 0, 1]].reshape(2, 2, 2)
+        _check_grid_goals(data[..., :3], first)
+        _check_grid_goals(data[..., 3:], second)
+        assert torch.equal(torch.stack(env.base_env.sim_goals()), second)  # the worker processes' sims hold them
+    finally:
+        env.close()
+
+
+def test_reset_goal_hand() -> None:
+    pytest.importorskip("gymnasium_robotics")
+    from dcg.envs.hand_targets import load_hand_targets
+
+    base = GoalEnvBatch(REACH, 2, seed=0)
+    reached = base.reset()["achieved_goal"][0]  # the start pose's fingertips: a goal that a zero action keeps
+    goals = torch.stack([reached, load_hand_targets(REACH)["train"][0]])
+    env = TransformedEnv(base, ResetGoal(FixedGoalProposer(goals)))
+    td = env.reset()
+    assert torch.equal(td["desired_goal"], goals)
+    td["action"] = torch.zeros(2, 20)
+    out = env.step(td)["next"]
+    assert torch.equal(out["desired_goal"], goals)
+    assert torch.equal(base.sim_goals(), goals)
+    assert out["reward"].squeeze(-1).tolist() == [0.0, -1.0] and out["success"].squeeze(-1).tolist() == [True, False]
+    own = base.unwrapped_sims[1].compute_reward(out["achieved_goal"].numpy(), goals.numpy(), None)
+    assert out["reward"].squeeze(-1).tolist() == own.tolist()
+
+
+def test_collector() -> None:
+    env = TransformedEnv(GoalEnvBatch(GRID, 4, seed=0, max_episode_steps=10), ResetGoal(FixedGoalProposer(GOALS)))
+    collector = Collector(env, None, frames_per_batch=72, total_frames=72)  # 18 steps: one reset, after step 10
+    try:
+        data = next(iter(collector))
+    finally:
+        collector.shutdown()
+    assert data.shape == (4, 18)
+    _check_grid_goals(data[:, :10], GOALS[:4])
+    _check_grid_goals(data[:, 10:], GOALS[[4, 5, 0, 1]])
+    assert data["next", "truncated"].squeeze(-1).nonzero()[:, 1].unique().tolist() == [9]
+    assert torch.equal(env.base_env.sim_goals(), GOALS[[4, 5, 0, 1]])
