@@ -31,7 +31,7 @@ from dcg.envs import LAYOUTS, GoalEnvBatch, get_layout, make_grid_env
 from dcg.envs.layout import Layout
 from dcg.evaluation import grid_goal_sets
 from dcg.reward import GoalEnvReward, GoalReward
-from dcg.samplers import UniformGoalProposer
+from dcg.samplers import EnvGoalProposer, GoalProposer, UniformGoalProposer
 
 __all__ = ["Task", "make_task"]
 
@@ -65,11 +65,13 @@ class Task:
     low: torch.Tensor | None = None
     high: torch.Tensor | None = None
     layout: Layout | None = field(default=None, repr=False)
+    uniform_env_kwargs: dict | None = None
 
-    def uniform_proposer(self, seed: int | None = None) -> UniformGoalProposer:
-        """Uniform goals over the goal box (the feasible part of a grid's)."""
+    def uniform_proposer(self, seed: int | None = None) -> GoalProposer:
+        """HER Uniform's goals: uniform over the goal box (the feasible part of a grid's) where it is bounded, else
+        the env's own goal distribution (:class:`~dcg.samplers.EnvGoalProposer`, made with ``uniform_env_kwargs``)."""
         if self.low is None or self.high is None:
-            raise ValueError(f"uniform goals need a bounded goal space; {self.name}'s is unbounded")
+            return EnvGoalProposer(self.name, env_kwargs=self.uniform_env_kwargs, seed=seed)
         feasible = self.layout.is_feasible if self.layout is not None else None
         return UniformGoalProposer(self.low, self.high, goal_dim=self.goal_dim, feasible=feasible, seed=seed)
 
@@ -90,6 +92,7 @@ def make_task(
     n_eval_space: int = 100,
     n_eval_target: int = 50,
     eval_seed: int = 1234,
+    uniform_env_kwargs: dict | None = None,
 ) -> Task:
     """The :class:`Task` of ``env`` (see the module docstring).
 
@@ -103,6 +106,9 @@ def make_task(
         horizon (int, optional): gymnasium ids: the episode length. Default: the id's ``max_episode_steps``.
         n_eval_space, n_eval_target (int): grids: the sizes of the evaluation sets. Defaults ``100`` and ``50``.
         eval_seed (int): grids: seeds the evaluation sets. Default ``1234``.
+        uniform_env_kwargs (dict, optional): gymnasium ids with an unbounded goal space: ``gymnasium.make`` keyword
+            arguments of the env whose own goals are HER Uniform's (e.g. ``{"goal_distribution": "uniform"}`` for
+            ``dcg/HandBlockRotateX-v0``, whose default goals are the targets' rotation).
 
     Returns:
         the task.
@@ -174,4 +180,5 @@ def make_task(
         eval_goals={"target": validation},
         low=low if bounded else None,
         high=high if bounded else None,
+        uniform_env_kwargs=uniform_env_kwargs,
     )

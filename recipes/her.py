@@ -96,6 +96,7 @@ def main(argv: list[str]) -> dict:
             n_eval_space=cfg["n_eval_space"],
             n_eval_target=cfg["n_eval_target"],
             eval_seed=cfg["eval_seed"],
+            uniform_env_kwargs=cfg["uniform_env_kwargs"],
         )
     except ValueError as error:
         raise SystemExit(str(error)) from error

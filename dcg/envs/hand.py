@@ -484,6 +484,9 @@ class HandBlockRotateXEnv(_HandFixes, _BlockBase):
         settle_substeps (int): MuJoCo steps of zero action at reset. Default ``200`` (0.4 s, upstream's 10 steps of
             20 substeps), whatever ``n_substeps`` is, so the start state does not depend on ``n_substeps``.
         reward_type (str): ``"sparse"`` (default) or ``"dense"`` (``-(10 * d_pos + d_rot)``).
+        goal_distribution (str): the goals the env draws itself: ``"rotate_x"`` (default: the start orientation
+            turned 90 degrees about x) or ``"uniform"`` (a uniformly random orientation at the start position; what
+            HER Uniform trains on, through :class:`dcg.samplers.EnvGoalProposer`).
         render_mode (str, optional): ``None``, ``"rgb_array"`` or ``"human"``.
         **kwargs: passed to gymnasium-robotics' ``MujocoHandBlockEnv`` (``width``, ``height``, ...).
 
@@ -520,11 +523,13 @@ class HandBlockRotateXEnv(_HandFixes, _BlockBase):
         randomize_initial_position: bool = True,
         settle_substeps: int = 200,
         reward_type: str = "sparse",
+        goal_distribution: str = "rotate_x",
         render_mode: str | None = None,
         **kwargs: Any,
     ) -> None:
         _require_robotics()
         n_substeps = _check_n_substeps(n_substeps)
+        self.goal_distribution = _check_choice("goal_distribution", goal_distribution, ("rotate_x", "uniform"))
         target_position = _check_choice("target_position", target_position, ("ignore", "fixed"))
         distance_threshold = _check_positive("distance_threshold", distance_threshold)
         rotation_threshold = _check_positive("rotation_threshold", rotation_threshold)
@@ -561,6 +566,7 @@ class HandBlockRotateXEnv(_HandFixes, _BlockBase):
             randomize_initial_position=bool(randomize_initial_position),
             settle_substeps=self.settle_substeps,
             reward_type=reward_type,
+            goal_distribution=goal_distribution,
             render_mode=render_mode,
             **kwargs,
         )
@@ -605,6 +611,10 @@ class HandBlockRotateXEnv(_HandFixes, _BlockBase):
 
     # -- goals ----------------------------------------------------------------------------------------------------
     def _sample_goal(self) -> np.ndarray:
+        if self.goal_distribution == "uniform":  # a uniform random unit quaternion, w >= 0
+            quat = self.np_random.normal(size=4)
+            quat = quat / np.linalg.norm(quat) * (1.0 if quat[0] >= 0 else -1.0)
+            return np.concatenate([self.start_pose[:3], quat])
         return self.default_goal.copy()
 
     def _get_achieved_goal(self) -> np.ndarray:

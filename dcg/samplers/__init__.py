@@ -2,6 +2,7 @@
 
 from dcg.samplers.directed import DirectedHERProposer, best_per_trajectory
 from dcg.samplers.directed_goalgan import DirectedGoalGANProposer, select_by_rating
+from dcg.samplers.env_goals import EnvGoalProposer
 from dcg.samplers.fixed import FixedGoalProposer, check_goals
 from dcg.samplers.goal_buffer import GoalBuffer
 from dcg.samplers.goalgan import (
@@ -26,6 +27,7 @@ __all__ = [
     "TOO_HARD",
     "DirectedGoalGANProposer",
     "DirectedHERProposer",
+    "EnvGoalProposer",
     "FixedGoalProposer",
     "GoalBuffer",
     "GoalGANProposer",

@@ -4,6 +4,7 @@
 base: her.yaml
 env: dcg/HandBlockRotateX-v0
 targets_file: dcg/envs/data/hand_block_rotate_x.pt    # 75 training / 25 validation rotated-cube goals
+uniform_env_kwargs: {goal_distribution: uniform}     # HER Uniform: uniformly random cube orientations
 n_envs: 50
 workers: 1              # collection processes; on 2 busy cores a ParallelEnv was slower (docs/benchmarks.md)
 updates: 1000
