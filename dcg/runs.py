@@ -36,7 +36,7 @@ def load_runs(
     Args:
         root (str or Path): the sweep's folder.
         env (str): the env name in the folder names.
-        columns (sequence of str): the columns to read; each row must have them all.
+        columns (sequence of str): the columns to read; each row must have them all (empty cells read as NaN).
 
     Keyword Args:
         max_steps (float): rows beyond this many env steps are left out. Default: all.
@@ -55,13 +55,13 @@ def load_runs(
         tensor([0.5000, 1.0000])
     """
     runs: dict[str, list] = defaultdict(list)
-    for path in sorted(Path(root).glob(f"{env}_*_s*/metrics.csv")):
-        match = re.fullmatch(rf"{re.escape(env)}_(.+)_s(\d+)", path.parent.name)
+    for path in sorted(Path(root).glob(f"{env}_*_s*/metrics.csv")):  # a gymnasium id "ns/Name-v0" makes a subfolder
+        match = re.fullmatch(rf"{re.escape(Path(env).name)}_(.+)_s(\d+)", path.parent.name)
         if not match:
             continue
         rows = [r for r in csv.DictReader(path.open()) if float(r["env_steps"]) <= max_steps]
         if rows:
-            runs[match.group(1)].append({k: torch.tensor([float(r[k]) for r in rows]) for k in columns})
+            runs[match.group(1)].append({k: torch.tensor([float(r[k] or "nan") for r in rows]) for k in columns})
 
     def rank(method: str) -> tuple[int, str]:
         return (list(order).index(method) if method in order else len(order), method)

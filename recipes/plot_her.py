@@ -15,6 +15,7 @@ from pathlib import Path
 import torch
 from matplotlib.figure import Figure
 
+from dcg.envs import LAYOUTS
 from dcg.plotting import plot_curves, plot_goal_snapshots
 from dcg.runs import complete_runs, coverage_table, curves, load_runs
 
@@ -30,24 +31,30 @@ def main(argv: list[str]) -> None:
     if not runs:
         raise SystemExit(f"no runs found under {root} for env {env!r}")
 
-    fig = Figure(figsize=(10, 4))
-    ax_space, ax_target = fig.subplots(1, 2)
-    plot_curves(curves(runs, "coverage_space"), ax_space, ylabel="whole-space coverage", title=env)
-    plot_curves(curves(runs, "coverage_target"), ax_target, ylabel="target coverage", title=env)
+    name = Path(env).name  # a gymnasium id "dcg/HandReachThumbsUp-v0" names files "HandReachThumbsUp-v0_*"
+    keys = [
+        k
+        for k in ("coverage_space", "coverage_target")
+        if not all(r[k].isnan().all() for v in runs.values() for r in v)
+    ]
+    fig = Figure(figsize=(5 * len(keys), 4))
+    for ax, key in zip(fig.subplots(1, len(keys), squeeze=False)[0], keys, strict=True):
+        label = {"coverage_space": "whole-space coverage", "coverage_target": "target coverage"}[key]
+        plot_curves(curves(runs, key), ax, ylabel=label, title=env)
     fig.tight_layout()
-    fig.savefig(out / f"{env}_coverage.png", dpi=120)
+    fig.savefig(out / f"{name}_coverage.png", dpi=120)
 
     table = coverage_table(runs)
-    (out / f"{env}_table.md").write_text(table)
+    (out / f"{name}_table.md").write_text(table)
     print(table)
 
     goals_file = next(iter(sorted(root.glob(f"{env}_directed_s*/initial_goals.pt"))), None)
-    if goals_file is not None:
+    if goals_file is not None and env in LAYOUTS:  # hand runs: python -m dcg.envs.hand_render --run <dir>
         goals = torch.load(goals_file)
         picks = sorted({int(i) for i in torch.linspace(0, len(goals) - 1, 10).round().tolist()})
         fig = plot_goal_snapshots(env, goals, picks)
         fig.savefig(out / f"{env}_initial_goals.png", dpi=100)
-    print(f"wrote {out}/{env}_coverage.png, {env}_table.md" + (", initial goals" if goals_file else ""))
+    print(f"wrote {out}/{name}_coverage.png, {name}_table.md")
 
 
 if __name__ == "__main__":
