@@ -2,7 +2,7 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: setup demo rollouts test test-slow lint pictures
+.PHONY: setup demo rollouts test test-slow lint pictures hand-pictures
 
 $(VENV)/.installed: pyproject.toml
 	python3 -m venv $(VENV)
@@ -34,3 +34,8 @@ lint: setup
 
 pictures: setup
 	$(PY) -m dcg.plotting --out docs
+
+# The Shadow Hand pictures of docs/hand/ (headless MuJoCo through EGL; installs Debian's libegl1 if it is missing).
+hand-pictures: setup
+	@ldconfig -p | grep -q libEGL.so.1 || (apt-get update -q && apt-get install -y -q libegl1)
+	MUJOCO_GL=egl $(PY) -m dcg.envs.hand_render --out docs/hand
