@@ -34,14 +34,23 @@ from tqdm import tqdm
 
 from dcg.checkpoint import write_folder_atomically
 from dcg.config import load_config
-from dcg.envs import LAYOUTS, get_layout, make_grid_env
-from dcg.evaluation import coverage, grid_goal_sets
+from dcg.envs import LAYOUTS
+from dcg.evaluation import coverage
 from dcg.modules import RunningNormalizer, TargetDiscriminator, normalized_input
-from dcg.samplers import INTERMEDIATE, MASTERED, TOO_HARD, DirectedGoalGANProposer, GoalGANProposer, UniformGoalProposer
+from dcg.samplers import (
+    INTERMEDIATE,
+    MASTERED,
+    TOO_HARD,
+    DirectedGoalGANProposer,
+    FixedGoalProposer,
+    GoalGANProposer,
+    TargetGoalProposer,
+)
+from dcg.tasks import make_task
 from dcg.transforms import ResetGoal
 
 logger = logging.getLogger("recipes.goalgan")
-METHODS = ("goalgan", "directed_goalgan", "uniform")
+METHODS = ("goalgan", "directed_goalgan", "uniform", "targets")
 METRICS = [
     "iteration",
     "env_steps",
@@ -70,8 +79,8 @@ def load_goalgan_config(argv: list[str]) -> dict:
     if cfg["resume"] is None:
         if cfg["method"] not in METHODS:
             raise SystemExit(f"method must be one of {METHODS}, got {cfg['method']!r}")
-        if cfg["env"] not in LAYOUTS:
-            raise SystemExit(f"env must be one of {sorted(LAYOUTS)}, got {cfg['env']!r}")
+        if cfg["env"] not in LAYOUTS and cfg["method"] in ("goalgan", "directed_goalgan"):
+            raise SystemExit(f"method={cfg['method']} needs a grid env, one of {sorted(LAYOUTS)}; got {cfg['env']!r}")
         cfg["out"] = cfg["out"] or f"results/goalgan/{cfg['env']}_{cfg['method']}_s{cfg['seed']}"
     return cfg
 
@@ -88,13 +97,20 @@ def main(argv: list[str]) -> dict:
     torch.set_flush_denormal(True)
 
     # -- environment, targets, the goal proposer ---------------------------------------------------------------
-    layout = get_layout(cfg["env"])
-    probe = make_grid_env(layout)
-    horizon, n_goals = probe.horizon, cfg["goals_per_iteration"]
-    targets = layout.sample_target(cfg["n_targets"], generator=torch.Generator().manual_seed(cfg["seed"]))
-    eval_goals = grid_goal_sets(
-        layout, n_space=cfg["n_eval_space"], n_target=cfg["n_eval_target"], seed=cfg["eval_seed"]
-    )
+    try:
+        task = make_task(
+            cfg["env"],
+            seed=cfg["seed"],
+            n_targets=cfg["n_targets"],
+            targets_file=cfg["targets_file"],
+            n_eval_space=cfg["n_eval_space"],
+            n_eval_target=cfg["n_eval_target"],
+            eval_seed=cfg["eval_seed"],
+        )
+    except ValueError as error:
+        raise SystemExit(str(error)) from error
+    horizon, n_goals, targets, eval_goals = task.horizon, cfg["goals_per_iteration"], task.targets, task.eval_goals
+    obs_dim, goal_dim = task.obs_dim, task.goal_dim
     gan_kwargs = dict(
         goals_per_iteration=n_goals,
         new_fraction=cfg["new_fraction"],
@@ -110,34 +126,41 @@ def main(argv: list[str]) -> dict:
     if cfg["method"] == "directed_goalgan":
         d = cfg["discriminator"]
         proposer = DirectedGoalGANProposer(
-            TargetDiscriminator(2, hidden=tuple(d["hidden"]), lr=d["lr"]),
+            TargetDiscriminator(goal_dim, hidden=tuple(d["hidden"]), lr=d["lr"]),
             targets,
-            low=layout.low,
-            high=layout.high,
+            low=task.low,
+            high=task.high,
             eps=cfg["eps"],
             num_candidates=cfg["num_candidates"],
             discriminator_steps=d["steps"],
             **gan_kwargs,
         )
     elif cfg["method"] == "goalgan":
-        proposer = GoalGANProposer(layout.low, layout.high, goal_dim=2, **gan_kwargs)
+        proposer = GoalGANProposer(task.low, task.high, goal_dim=goal_dim, **gan_kwargs)
+    elif cfg["method"] == "targets":  # PPO on the training targets (the thesis's HER-versus-PPO check)
+        proposer = TargetGoalProposer(targets, seed=cfg["seed"])
     else:
-        proposer = UniformGoalProposer(
-            layout.low, layout.high, goal_dim=2, feasible=layout.is_feasible, seed=cfg["seed"]
-        )
+        proposer = task.uniform_proposer(cfg["seed"])
 
     def make_env(n: int, goal_proposer) -> TransformedEnv:
-        return TransformedEnv(make_grid_env(layout, batch_size=n, seed=cfg["seed"]), ResetGoal(goal_proposer))
+        return TransformedEnv(task.make_base(n, cfg["seed"]), ResetGoal(goal_proposer, reward_fn=task.reward_fn))
 
     env = make_env(n_goals, proposer)
+    all_eval_goals = torch.cat(list(eval_goals.values()))
+    eval_env = make_env(len(all_eval_goals), FixedGoalProposer(all_eval_goals))  # built once
 
     # -- policy and value nets (2 x 64 each), inputs normalised by running statistics ------------------------------
-    obs_norm = RunningNormalizer(8, clip=cfg["clip_obs"])
-    goal_norm = RunningNormalizer(2, clip=cfg["clip_obs"])
+    obs_norm = RunningNormalizer(obs_dim, clip=cfg["clip_obs"])
+    goal_norm = RunningNormalizer(goal_dim, clip=cfg["clip_obs"])
     hidden = cfg["hidden"]
     policy_net = torch.nn.Sequential(
-        MLP(in_features=10, out_features=2, num_cells=hidden, activation_class=torch.nn.Tanh),
-        AddStateIndependentNormalScale(2),
+        MLP(
+            in_features=obs_dim + goal_dim,
+            out_features=task.action_dim,
+            num_cells=hidden,
+            activation_class=torch.nn.Tanh,
+        ),
+        AddStateIndependentNormalScale(task.action_dim),
     )
     actor = ProbabilisticActor(
         TensorDictSequential(
@@ -152,7 +175,7 @@ def main(argv: list[str]) -> dict:
     critic = TensorDictSequential(
         normalized_input([obs_norm, goal_norm]),
         ValueOperator(
-            MLP(in_features=10, out_features=1, num_cells=hidden, activation_class=torch.nn.Tanh),
+            MLP(in_features=obs_dim + goal_dim, out_features=1, num_cells=hidden, activation_class=torch.nn.Tanh),
             in_keys=["policy_input"],
         ),
     )
@@ -191,10 +214,10 @@ def main(argv: list[str]) -> dict:
         logger.info("resumed %s at iteration %d", out, start)
     else:
         rows = []
-        if cfg["method"] != "uniform" and cfg["pretrain_rollouts"] > 0:
+        if cfg["method"] in ("goalgan", "directed_goalgan") and cfg["pretrain_rollouts"] > 0:
             with torch.no_grad():  # states the initial (random) policy reaches from the start (Algorithm 2, line 1)
-                random_env = make_grid_env(layout, batch_size=cfg["pretrain_rollouts"], seed=cfg["seed"])
-                states = random_env.rollout(cfg["pretrain_steps"])["next", "achieved_goal"].reshape(-1, 2)
+                random_env = task.make_base(cfg["pretrain_rollouts"], cfg["seed"])
+                states = random_env.rollout(cfg["pretrain_steps"])["next", "achieved_goal"].reshape(-1, goal_dim)
             proposer.pretrain(states, iterations=cfg["gan"]["pretrain_iterations"])
 
     csv_path = out / "metrics.csv"
@@ -289,8 +312,7 @@ def main(argv: list[str]) -> dict:
         wall = time.perf_counter() - t0
         if iteration % cfg["eval_every"] == 0 or iteration == cfg["iterations"]:
             with torch.no_grad():
-                goals = torch.cat(list(eval_goals.values()))
-                _, reached = coverage(make_env, actor, goals, max_steps=horizon)
+                _, reached = coverage(eval_env, actor, all_eval_goals, max_steps=horizon)
             parts = reached.split([len(g) for g in eval_goals.values()])
             times["eval"] += time.perf_counter() - tick
             counts = labels.bincount(minlength=3).float() / max(len(labels), 1)

@@ -1,7 +1,8 @@
 # PPO with GoalGAN, Directed GoalGAN or uniform goals (thesis section 4.1). Thesis defaults; any entry can be
 # overridden on the command line: python recipes/goalgan.py method=directed_goalgan env=mazegrid iterations=30
-env: crossgrid          # crossgrid | mazegrid
-method: goalgan         # goalgan | directed_goalgan | uniform
+env: crossgrid          # crossgrid | mazegrid | (uniform, targets only) a gymnasium GoalEnv id, with targets_file
+targets_file: null      # gymnasium ids: torch file of a [m, goal_dim] tensor or {train: ..., validation: ...}
+method: goalgan         # goalgan | directed_goalgan | uniform | targets
 seed: 0
 out: null               # default: results/goalgan/<env>_<method>_s<seed>
 

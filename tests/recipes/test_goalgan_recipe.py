@@ -88,8 +88,10 @@ def test_goalgan_rejects_bad_overrides(tmp_path):
     goalgan = load("goalgan")
     with pytest.raises(SystemExit, match="method must be one of"):
         goalgan.main(["method=nope", f"out={tmp_path}"])
-    with pytest.raises(SystemExit, match="env must be one of"):
-        goalgan.main(["env=HandReach-v0", f"out={tmp_path}"])
+    with pytest.raises(SystemExit, match="method=goalgan needs a grid env"):
+        goalgan.main(["env=dcg/HandReachThumbsUp-v0", f"out={tmp_path}"])
+    with pytest.raises(SystemExit, match="needs targets_file"):
+        goalgan.main(["env=dcg/CrossGrid-v0", "method=targets", f"out={tmp_path}"])
     with pytest.raises(SystemExit, match="unknown config entry 'gan.nope'"):
         goalgan.main(["gan.nope=1", f"out={tmp_path}"])
     with pytest.raises(ValueError, match="r_min must be < r_max"):
@@ -131,3 +133,18 @@ def test_goalgan_sweep_and_plot(tmp_path):
     table = (docs / "crossgrid_goalgan_table.md").read_text()
     assert "| goalgan | 2 |" in table and "| uniform | 2 |" in table
     assert "iteration / env steps to 50% target coverage" in table
+
+
+def test_goalgan_recipe_ppo_on_targets_of_a_gymnasium_goal_env(tmp_path):
+    goalgan = load("goalgan")
+    targets = tmp_path / "targets.pt"
+    goals = torch.tensor([[0.05, 0.0], [0.0, 0.05], [0.92, 0.1]])
+    torch.save({"train": goals, "validation": goals}, targets)
+    out = tmp_path / "ppo"
+    goalgan.main(
+        ["env=dcg/CrossGrid-v0", "method=targets", f"targets_file={targets}", "iterations=2", f"out={out}", *TINY]
+    )
+    rows = metrics(out)
+    assert [int(r["env_steps"]) for r in rows] == [12 * 150 * 2, 12 * 150 * 4]
+    assert rows[0]["coverage_space"] == "" and 0.0 <= float(rows[-1]["coverage_target"]) <= 1.0
+    assert torch.load(out / "goals.pt") == []  # no GoalGAN labels
