@@ -672,8 +672,8 @@ def select_epoch_goals(
         score (callable): ``score(goals [N, d]) -> [N]``; higher is better.
 
     Returns:
-        one dict per epoch: ``{"epoch": e (from 1), "cycle": the goal's cycle (from 1), "goal": tensor [d],
-        "score": float}``.
+        one dict per epoch with goals: ``{"epoch": e (from 1), "cycle": the goal's cycle (from 1), "goal":
+        tensor [d], "score": float}``.
 
     Examples:
         >>> import torch
@@ -688,6 +688,8 @@ def select_epoch_goals(
     for e, start in enumerate(range(0, len(initial_goals), cycles_per_epoch), start=1):
         chunk = list(initial_goals[start : start + cycles_per_epoch])
         goals = torch.cat(chunk)
+        if len(goals) == 0:  # nothing to choose from in this epoch
+            continue
         cycles = torch.cat([torch.full((len(g),), start + k + 1) for k, g in enumerate(chunk)])
         with torch.no_grad():
             scores = torch.as_tensor(score(goals)).reshape(-1).float()
@@ -708,13 +710,13 @@ def render_run(
 ) -> Path:
     """A grid of one initial goal per epoch of a ``recipes/her.py`` hand run (Figures 4.13 and 4.16 over time).
 
-    The goal drawn for an epoch is the initial goal of its cycles that the run's final target discriminator
+    The goal drawn for an epoch is the initial goal of its cycles, training targets left out (Directed HER starts
+    an episode at a target with probability eps), that the run's final target discriminator
     (``checkpoint/state.pt``, Directed HER runs) rates highest; for runs without a discriminator (HER, HER Targets,
     uniform) it is the goal nearest (Euclidean distance in goal space) to the mean of the training targets, so the
     grid still shows how close the curriculum came to the targets. Each panel is titled ``"epoch e"`` with the
     rating (or the distance) and the goal's cycle below it. Reach goals are drawn as target spheres around the start
-    hand, or with the hand posed when the goal is a shipped thumbs-up target (Directed HER also starts episodes at
-    targets); block goals as the target cube.
+    hand; block goals as the target cube.
 
     Args:
         run_dir (str or Path): the run folder (:func:`load_run`).
@@ -744,7 +746,11 @@ def render_run(
             return -(goals - mean).norm(dim=-1)
 
         label = "{:.3f} from the targets' mean"
-    selected = select_epoch_goals(run["initial_goals"], cycles_per_epoch, score)
+    # the curriculum's own goals: leave out the training targets that Directed HER mixes in with probability eps
+    curriculum = [g[torch.cdist(g.float(), targets.float()).amin(-1) > 1e-6] for g in run["initial_goals"]]
+    selected = select_epoch_goals(curriculum, cycles_per_epoch, score)
+    if not selected:
+        raise ValueError(f"{run_dir}: every initial goal is a training target; nothing to draw.")
     env = make_render_env(run["env"], width=size, height=size)
     try:
         images = [render_goal(env, s["goal"]) for s in selected]

@@ -215,3 +215,23 @@ def test_load_run_rejects_other_runs(tmp_path: Path) -> None:
     with pytest.raises(SystemExit) as exit_info:  # the command says so without a traceback
         hand_render.main(["--run", str(run), "--out", str(tmp_path / "out")])
     assert exit_info.value.code == 2
+
+
+def test_run_pictures_leave_out_the_training_targets(tmp_path: Path, monkeypatch) -> None:
+    targets = load_hand_targets(REACH_ID)["train"]
+    discriminator = TargetDiscriminator(15, hidden=(8,))
+    proposer = DirectedHERProposer(discriminator, targets, seed=0)
+    achieved = targets[:3] + 0.05
+    goals = [torch.stack([targets[4], achieved[0]]), targets[5:7].clone(), torch.stack([achieved[1], targets[0]])]
+    run = _fake_run(tmp_path / "reach_directed_s0", REACH_ID, goals, proposer)
+    drawn = []
+
+    class NoEnv:
+        def close(self) -> None:
+            pass
+
+    monkeypatch.setattr(hand_render, "make_render_env", lambda *a, **k: NoEnv())
+    monkeypatch.setattr(hand_render, "render_goal", lambda env, goal: drawn.append(goal) or np.zeros((8, 8, 3)))
+    hand_render.render_run(run, tmp_path / "out", size=8)
+    # epoch 2 holds only targets (the eps draws) and is skipped; the others draw their achieved goal
+    assert len(drawn) == 2 and torch.equal(drawn[0], achieved[0]) and torch.equal(drawn[1], achieved[1])
