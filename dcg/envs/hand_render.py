@@ -747,7 +747,10 @@ def render_run(
 
         label = "{:.3f} from the targets' mean"
     # the curriculum's own goals: leave out the training targets that Directed HER mixes in with probability eps
-    curriculum = [g[torch.cdist(g.float(), targets.float()).amin(-1) > 1e-6] for g in run["initial_goals"]]
+    exact = "donot_use_mm_for_euclid_dist"  # the matmul shortcut is off by ~1e-3 for equal rows
+    curriculum = [
+        g[torch.cdist(g.float(), targets.float(), compute_mode=exact).amin(-1) > 1e-6] for g in run["initial_goals"]
+    ]
     selected = select_epoch_goals(curriculum, cycles_per_epoch, score)
     if not selected:
         raise ValueError(f"{run_dir}: every initial goal is a training target; nothing to draw.")

@@ -222,7 +222,8 @@ def test_run_pictures_leave_out_the_training_targets(tmp_path: Path, monkeypatch
     discriminator = TargetDiscriminator(15, hidden=(8,))
     proposer = DirectedHERProposer(discriminator, targets, seed=0)
     achieved = targets[:3] + 0.05
-    goals = [torch.stack([targets[4], achieved[0]]), targets[5:7].clone(), torch.stack([achieved[1], targets[0]])]
+    many = targets[5:35].clone()  # 30 rows: enough for torch.cdist's inexact matmul path
+    goals = [torch.stack([targets[4], achieved[0]]), many, torch.stack([achieved[1], targets[0]])]
     run = _fake_run(tmp_path / "reach_directed_s0", REACH_ID, goals, proposer)
     drawn = []
 
