@@ -21,7 +21,7 @@ pretrain_steps: 50      # steps of each
 eps: 0.75               # directed_goalgan: share of best-rated goals
 num_candidates: null    # directed_goalgan: goals generated to select from, default 2 * goals_per_iteration
 n_targets: 100          # training targets drawn from the target region
-discriminator: {hidden: [64, 64], lr: 0.001, steps: 100, pretrain_steps: 300}
+discriminator: {hidden: [64, 64], lr: 0.001, steps: 100}   # steps: per fit, pretraining included
 
 # PPO (OpenAI baselines ppo2's MuJoCo defaults), a 2 x 64 policy and value net
 hidden: [64, 64]

@@ -21,7 +21,6 @@ TINY = [
     "pretrain_rollouts=4",
     "pretrain_steps=10",
     "discriminator.steps=5",
-    "discriminator.pretrain_steps=5",
     "n_eval_space=8",
     "n_eval_target=4",
     "eval_every=1",
