@@ -1,18 +1,12 @@
 """recipes/close_goals.py: close-by goals from short random rollouts, usable as a targets file."""
 
-import importlib.util
-from pathlib import Path
-
 import torch
 
-RECIPES = Path(__file__).resolve().parents[2] / "recipes"
+from tests.recipes.recipe_files import load
 
 
 def test_close_goals_file(tmp_path, capsys):
-    spec = importlib.util.spec_from_file_location("recipe_close_goals", RECIPES / "close_goals.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    out = module.main(["env=dcg/CrossGrid-v0", "steps=20", "n=6", f"out={tmp_path / 'goals.pt'}"])
+    out = load("close_goals").main(["env=dcg/CrossGrid-v0", "steps=20", "n=6", f"out={tmp_path / 'goals.pt'}"])
     goals = torch.load(out)
     assert set(goals) == {"train", "validation"} and torch.equal(goals["train"], goals["validation"])
     assert goals["train"].shape == (6, 2)

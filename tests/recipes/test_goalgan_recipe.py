@@ -1,15 +1,13 @@
 """Smoke runs of recipes/goalgan.py, its resume, its bad arguments, and the sweep + plot commands (tiny settings)."""
 
-import csv
-import importlib.util
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 import torch
 
-RECIPES = Path(__file__).resolve().parents[2] / "recipes"
+from tests.recipes.recipe_files import RECIPES, load, metrics
+
 TINY = [
     "goals_per_iteration=12",
     "trials=2",
@@ -27,17 +25,6 @@ TINY = [
     "checkpoint_every=2",
     "progress=false",
 ]
-
-
-def load(name: str):
-    spec = importlib.util.spec_from_file_location(f"recipe_{name}", RECIPES / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def metrics(out: Path) -> list[dict]:
-    return list(csv.DictReader((out / "metrics.csv").open()))
 
 
 @pytest.mark.parametrize("method", ["goalgan", "directed_goalgan", "uniform"])

@@ -1,12 +1,8 @@
 """Long learning check of recipes/her.py (not in CI: `make test-slow`)."""
 
-import csv
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-RECIPES = Path(__file__).resolve().parents[2] / "recipes"
+from tests.recipes.recipe_files import RECIPES, load, metrics
 
 
 @pytest.mark.slow
@@ -16,11 +12,8 @@ def test_her_uniform_learns_crossgrid(tmp_path):
     About 1.5 minutes on one core. With baselines' defaults (recipes/configs/her.yaml) coverage stays below 0.2 at
     this budget (docs/results.md, "Choosing the grid settings").
     """
-    spec = importlib.util.spec_from_file_location("recipe_her", RECIPES / "her.py")
-    her = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(her)
     out = tmp_path / "run"
-    her.main(
+    load("her").main(
         [
             f"config={RECIPES / 'configs' / 'her_grid.yaml'}",
             "goals=uniform",
@@ -30,6 +23,6 @@ def test_her_uniform_learns_crossgrid(tmp_path):
             "progress=false",
         ]
     )
-    rows = list(csv.DictReader((out / "metrics.csv").open()))
+    rows = metrics(out)
     first, last = float(rows[0]["coverage_space"]), float(rows[-1]["coverage_space"])
     assert last > 0.3 and last > first + 0.15, (first, last)

@@ -1,15 +1,13 @@
 """Smoke runs of recipes/her.py, its resume, and the sweep + plot commands (tiny settings)."""
 
-import csv
-import importlib.util
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 import torch
 
-RECIPES = Path(__file__).resolve().parents[2] / "recipes"
+from tests.recipes.recipe_files import RECIPES, load, metrics
+
 TINY = [
     "hidden=[32,32]",
     "updates=4",
@@ -22,17 +20,6 @@ TINY = [
     "discriminator.pretrain_steps=20",
     "discriminator.steps=10",
 ]
-
-
-def load(name: str):
-    spec = importlib.util.spec_from_file_location(f"recipe_{name}", RECIPES / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def metrics(out: Path) -> list[dict]:
-    return list(csv.DictReader((out / "metrics.csv").open()))
 
 
 @pytest.mark.parametrize("goals", ["directed", "directed_prio", "targets", "uniform", "l2"])
