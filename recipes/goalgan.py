@@ -1,4 +1,4 @@
-"""PPO with a GoalGAN curriculum: GoalGAN, Directed GoalGAN (thesis section 3.3) or uniform goals, on the grids.
+"""PPO with a GoalGAN curriculum: GoalGAN, Directed GoalGAN (thesis section 3.3), uniform or target goals.
 
     python recipes/goalgan.py                                     # GoalGAN on CrossGrid (recipes/configs/goalgan.yaml)
     python recipes/goalgan.py method=directed_goalgan env=mazegrid seed=2 iterations=30
@@ -6,8 +6,10 @@
 
 Each iteration (Algorithm 2 / 3) the proposer holds a goal set of ``goals_per_iteration`` goals (GAN goals mixed
 70:30 with replayed mastered goals; Directed GoalGAN keeps the ``eps`` best-rated of more candidates). A stock
-TorchRL ``Collector`` over ``TransformedEnv(GridEnv(goals_per_iteration), ResetGoal(proposer))`` gives every goal one
-episode per batch; each batch trains PPO (``ClipPPOLoss`` with ``GAE``), and ``trials`` batches make the iteration.
+TorchRL ``Collector`` over ``TransformedEnv(<env of goals_per_iteration envs>, ResetGoal(proposer))`` gives every goal
+one episode per batch (the env comes from ``dcg.tasks.make_task``: a grid, where GoalGAN's methods run, or, for
+``method=uniform`` / ``targets``, any gymnasium GoalEnv id with a ``targets_file``); each batch trains PPO
+(``ClipPPOLoss`` with ``GAE``), and ``trials`` batches make the iteration.
 ``proposer.observe`` then labels every goal by its success rate over its ``trials`` episodes (too hard,
 intermediate, mastered), trains the GAN on the intermediate ones, stores the mastered ones and builds the next goal
 set; Directed GoalGAN also retrains its target discriminator. Every ``eval_every`` iterations the deterministic policy's

@@ -3,10 +3,11 @@
     python recipes/plot_her.py root=results/her env=crossgrid out=docs/results [max_steps=60000]
 
 Reads ``<root>/<env>_<method>_s<seed>/metrics.csv`` (up to ``max_steps`` env steps; runs shorter than their method's
-longest are left out); writes ``<out>/<env>_coverage.png`` (whole-space and target
-coverage, mean and 95% confidence interval over seeds), ``<out>/<env>_initial_goals.png`` (the initial goals of one
-Directed HER run over time) and ``<out>/<env>_table.md`` (env steps to 50% and 90% target coverage), and prints the
-table.
+longest are left out); writes ``<out>/<name>_coverage.png`` (whole-space, where measured, and target coverage, mean
+and 95% confidence interval over seeds) and ``<out>/<name>_table.md`` (env steps to 50% and 90% target coverage),
+``<name>`` being the env's last path part (``HandReachThumbsUp-v0`` for ``dcg/HandReachThumbsUp-v0``), and prints
+the table. For the grids also ``<out>/<env>_initial_goals.png``, the initial goals of one Directed HER run over time
+(for hand runs: ``python -m dcg.envs.hand_render --run <run dir>``).
 """
 
 import sys
