@@ -1,12 +1,13 @@
-"""Checkpoints that are never half written: a new checkpoint folder replaces the old one only once it is complete."""
+"""Checkpoints that are never half written: a new file or folder replaces the old one only once it is complete."""
 
 from __future__ import annotations
 
+import os
 import shutil
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["write_folder_atomically"]
+__all__ = ["write_file_atomically", "write_folder_atomically"]
 
 
 def write_folder_atomically(folder: str | Path, write: Callable[[Path], None]) -> Path:
@@ -44,3 +45,41 @@ def write_folder_atomically(folder: str | Path, write: Callable[[Path], None]) -
     if old.exists():
         shutil.rmtree(old)
     return folder
+
+
+def write_file_atomically(path: str | Path, write: Callable[[Path], None]) -> Path:
+    """Call ``write(tmp)`` to write a temporary file next to ``path``, then swap it in for ``path``.
+
+    An interruption or an error during ``write`` (a full disk, say) leaves the previous ``path`` untouched and
+    removes the temporary file.
+
+    Args:
+        path (str or Path): the file to (re)place.
+        write (callable): ``write(tmp: Path)`` writes the new content to ``tmp``.
+
+    Returns:
+        ``path`` as a Path.
+
+    Examples:
+        >>> import tempfile, pathlib, torch
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "goals.pt"
+        >>> _ = write_file_atomically(path, lambda tmp: torch.save([torch.zeros(2)], tmp))
+        >>> def broken(tmp):
+        ...     tmp.write_bytes(b"half")
+        ...     raise OSError("disk full")
+        >>> try:
+        ...     _ = write_file_atomically(path, broken)
+        ... except OSError:
+        ...     pass
+        >>> torch.load(path), sorted(p.name for p in path.parent.iterdir())
+        ([tensor([0., 0.])], ['goals.pt'])
+    """
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path

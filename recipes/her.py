@@ -33,7 +33,7 @@ from torchrl.modules import MLP, TanhModule, ValueOperator
 from torchrl.objectives import SoftUpdate
 from tqdm import tqdm
 
-from dcg.checkpoint import write_folder_atomically
+from dcg.checkpoint import write_file_atomically, write_folder_atomically
 from dcg.config import load_config
 from dcg.evaluation import coverage
 from dcg.modules import HERExploration, RunningNormalizer, TargetDiscriminator, normalized_input
@@ -212,11 +212,13 @@ def main(argv: list[str]) -> dict:
                 states = random_env.rollout(horizon // 3)["next", "achieved_goal"].reshape(-1, goal_dim)
             discriminator.pretrain(states, targets, steps=cfg["discriminator"]["pretrain_steps"])
 
-    csv_path = out / "metrics.csv"
-    with csv_path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=METRICS)
-        writer.writeheader()
-        writer.writerows(rows)
+    def write_rows(path: Path) -> None:
+        with path.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=METRICS)
+            writer.writeheader()
+            writer.writerows(rows)
+
+    csv_path = write_file_atomically(out / "metrics.csv", write_rows)  # a resume keeps the checkpoint's rows
     wandb_logger = None
     if cfg["wandb"]:
         from torchrl.record.loggers import WandbLogger  # optional dependency: pip install 'dcg[wandb]'
@@ -254,7 +256,8 @@ def main(argv: list[str]) -> dict:
                 folder / "state.pt",
             )
 
-        torch.save(initial_goals, out / "initial_goals.pt")  # first: a resume reads only the checkpoint's cycles
+        # first: a resume reads only the checkpoint's cycles
+        write_file_atomically(out / "initial_goals.pt", lambda path: torch.save(initial_goals, path))
         write_folder_atomically(ckpt_dir, write)
 
     # -- training loop ---------------------------------------------------------------------------------------------
