@@ -2,14 +2,16 @@
 
 Settings are those of ``recipes/configs/her.yaml`` (OpenAI baselines' HER defaults) with ``goals=uniform``:
 CrossGrid, ``n_envs`` episodes of 150 steps collected in parallel per cycle, then ``updates`` gradient steps of
-batch 256, actor and critic 3 x 256 ReLU (``recipes/her.py`` leaves torchrl's ``MLP`` at its default activation,
-Tanh; ``--activation tanh`` measures that), ``future`` relabelling with ``k = 4``, Adam, soft target update after
-every update; one CPU thread (``torch.set_num_threads(1)``). Measured, in interleaved rounds (so a busy spell of
+batch 256, actor and critic 3 x 256 ReLU (``--activation tanh`` measures ``her_grid.yaml``'s Tanh), ``future``
+relabelling with ``k = 4``, Adam, soft target update after every update; one CPU thread
+(``torch.set_num_threads(1)``). Every time is this process's CPU time (``time.process_time``), so that other jobs on
+a shared machine do not inflate one peer more than another. Measured, in interleaved rounds (so a busy spell of
 the shared machine hits every peer alike):
 
 1. ``dcg loop``: the loop of ``recipes/her.py``, rebuilt from the same dcg pieces the same way (a TorchRL
    ``Collector`` over ``TransformedEnv(make_grid_env(layout, batch_size=n), ResetGoal(proposer, reward_fn))``, a
-   ``TensorDictReplayBuffer`` with ``HindsightSampler`` + ``HindsightRelabel``, ``HERDDPGLoss``, ``SoftUpdate``,
+   ``TensorDictReplayBuffer`` with ``HindsightSampler`` + ``HindsightRelabel``, ``HERActor`` / ``HERCritic``,
+   ``HERDDPGLoss``, ``ForeachSoftUpdate``,
    the coverage evaluation every ``eval_every`` cycles and its metrics row). Reported: env steps/s, updates/s and
    where the wall time goes: gradient updates (buffer sample + loss + backward + optimiser steps + soft update)
    against collection, bookkeeping (trajectory ids, proposer, normalisers, buffer extend and the sampler's
@@ -20,9 +22,8 @@ the shared machine hits every peer alike):
    base-env ``_step`` call per time step for all envs).
 2. ``floor``: the same actor and critic (same normalisation, tanh head, clipped TD(0) target, action penalty,
    target nets, Adam, polyak) in plain torch on pre-generated random tensors: no TorchRL, no tensordict. Against
-   it: ``dcg update`` (``HERDDPGLoss`` + backward + steps + ``SoftUpdate`` on batches pre-sampled from the dcg
-   buffer) and ``dcg update+sample`` (with ``buffer.sample()``, as in the loop); plus a what-if, the dcg update with
-   two overheads removed (see :func:`what_if`), to show what they cost.
+   it: ``dcg update`` (``HERDDPGLoss`` + backward + steps + ``ForeachSoftUpdate`` on batches pre-sampled from the
+   dcg buffer) and ``dcg update+sample`` (with ``buffer.sample()``, as in the loop).
 3. ``sb3``: Stable-Baselines3's ``DDPG`` + ``HerReplayBuffer`` (``future``, ``n_sampled_goal=4``) on the
    registered gymnasium env ``dcg/CrossGrid-v0`` in a ``DummyVecEnv`` of ``n_envs`` copies, ``net_arch`` 3 x 256,
    batch 256, ``train_freq=(150, "step")`` (one episode per env) and ``gradient_steps=updates``: the same updates per
@@ -51,14 +52,12 @@ import argparse
 import copy
 import cProfile
 import csv
-import importlib.util
 import io
 import os
 import platform
 import pstats
 import shutil
 import statistics
-import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -67,19 +66,18 @@ from pathlib import Path
 import torch
 import torch.nn.functional as F
 import yaml
-from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict.nn import TensorDictSequential
 from torch import nn
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import TransformedEnv
-from torchrl.modules import MLP, TanhModule, ValueOperator
-from torchrl.objectives import SoftUpdate
+from torchrl.modules import MLP
 
 import dcg  # noqa: F401  (registers dcg/CrossGrid-v0)
 from dcg.envs import get_layout, make_grid_env
 from dcg.evaluation import coverage, grid_goal_sets
-from dcg.modules import HERExploration, RunningNormalizer, normalized_input
-from dcg.objectives import HERDDPGLoss
+from dcg.modules import HERActor, HERCritic, HERExploration, RunningNormalizer
+from dcg.objectives import ForeachSoftUpdate, HERDDPGLoss
 from dcg.samplers import HindsightSampler, UniformGoalProposer
 from dcg.transforms import HindsightRelabel, ResetGoal
 
@@ -90,7 +88,8 @@ GOALS = {"fraction": 0.80, "floor": 1.2, "sb3": 1.5}
 
 
 def now() -> float:
-    return time.perf_counter()
+    """This process's CPU time: one torch thread, so other jobs on a shared machine do not inflate it."""
+    return time.process_time()
 
 
 # -- 1. dcg, as recipes/her.py builds and runs it ------------------------------------------------------------------
@@ -131,21 +130,16 @@ class DCG:
         self.obs_norm = RunningNormalizer(8, clip=cfg["clip_obs"])
         self.goal_norm = RunningNormalizer(2, clip=cfg["clip_obs"])
         hidden = cfg["hidden"]
-        self.actor = TensorDictSequential(
-            normalized_input([self.obs_norm, self.goal_norm]),
-            TensorDictModule(
-                MLP(in_features=10, out_features=2, num_cells=hidden, activation_class=self.activation),
-                ["policy_input"],
-                ["param"],
-            ),
-            TanhModule(in_keys=["param"], out_keys=["action"], spec=env.action_spec_unbatched),
+        spec = env.action_spec_unbatched
+        norms = [self.obs_norm, self.goal_norm]
+        self.actor = HERActor(
+            MLP(in_features=10, out_features=2, num_cells=hidden, activation_class=self.activation),
+            norms,
+            low=spec.space.low,
+            high=spec.space.high,
         )
-        self.critic = TensorDictSequential(
-            normalized_input([self.obs_norm, self.goal_norm]),
-            ValueOperator(
-                MLP(in_features=12, out_features=1, num_cells=hidden, activation_class=self.activation),
-                in_keys=["policy_input", "action"],
-            ),
+        self.critic = HERCritic(
+            MLP(in_features=12, out_features=1, num_cells=hidden, activation_class=self.activation), norms
         )
         self.loss = HERDDPGLoss(
             self.actor,
@@ -158,7 +152,7 @@ class DCG:
         self.loss.make_value_estimator(gamma=gamma)
         self.optim_actor = torch.optim.Adam(self.loss.actor_network_params.parameters(), lr=cfg["lr_actor"])
         self.optim_critic = torch.optim.Adam(self.loss.value_network_params.parameters(), lr=cfg["lr_critic"])
-        self.target_update = SoftUpdate(self.loss, eps=cfg["polyak"])
+        self.target_update = ForeachSoftUpdate(self.loss, eps=cfg["polyak"])
         explore = TensorDictSequential(
             self.actor, HERExploration(noise_std=cfg["noise_std"], random_prob=cfg["random_prob"])
         )
@@ -438,41 +432,6 @@ def time_updates(fn, n: int) -> float:
     return (now() - t0) / n
 
 
-def what_if(d: DCG, batches: list):
-    """dcg's update with the two fixes measured as a what-if (None if pandas is installed): the soft update as one
-    ``torch._foreach_lerp_`` over cached parameter lists instead of ``SoftUpdate`` (which rebuilds locked
-    ``.data`` tensordicts every call), and ``sys.modules["pandas"] = None`` during the call, which turns tensordict's
-    ``importlib.util.find_spec("pandas")``, run by ``TensorDict.from_any`` for every output a ``TensorDictModule``
-    writes, from a search of ``sys.path`` into a dict lookup (only valid where pandas is not installed)."""
-    if importlib.util.find_spec("pandas") is not None:
-        return None
-    loss = d.loss
-    online = [p.data for td in (loss.actor_network_params, loss.value_network_params) for p in td.values(True, True)]
-    target = [
-        p.data
-        for td in (loss.target_actor_network_params, loss.target_value_network_params)
-        for p in td.values(True, True)
-    ]
-    tau, i = 1 - d.cfg["polyak"], [0]
-
-    def update() -> None:
-        batch = batches[i[0] % len(batches)]
-        i[0] += 1
-        sys.modules["pandas"] = None
-        try:
-            losses = loss(batch)
-            d.optim_actor.zero_grad()
-            d.optim_critic.zero_grad()
-            (losses["loss_actor"] + losses["loss_value"]).backward()
-            d.optim_actor.step()
-            d.optim_critic.step()
-            torch._foreach_lerp_(target, online, tau)
-        finally:
-            del sys.modules["pandas"]
-
-    return update
-
-
 def micro(fns: dict, n: int, chunk: int = 4) -> dict[str, float]:
     """ms per call of each function: chunks of ``chunk`` calls, interleaved over the functions; median chunk."""
     times: dict[str, list[float]] = {k: [] for k in fns}
@@ -504,7 +463,7 @@ def main() -> None:
         "--activation",
         choices=("relu", "tanh"),
         default="relu",
-        help="hidden activation of every peer (default relu; recipes/her.py gets tanh, torchrl MLP's default)",
+        help="hidden activation of every peer (default relu, as her.yaml; her_grid.yaml uses tanh)",
     )
     parser.add_argument(
         "--keep-denormals",
@@ -576,9 +535,6 @@ def main() -> None:
         d.update(d.buffer.sample())
 
     micro_fns = {"floor.ms": floor.update, "dcg_pre.ms": dcg_presampled, "dcg_sampled.ms": dcg_sampled}
-    dcg_what_if = what_if(d, presampled)
-    if dcg_what_if is not None:
-        micro_fns["dcg_what_if.ms"] = dcg_what_if
     sb3 = SB3(d, warmup_cycles=2) if sb3_version else None
     for fn in micro_fns.values():
         time_updates(fn, 5)
@@ -659,11 +615,6 @@ def main() -> None:
     print(f"  floor (plain torch, pre-generated tensors): {fmt('floor.ms', digits=2)} ms per update")
     print(f"  dcg update (HERDDPGLoss, pre-sampled batch): {fmt('dcg_pre.ms', digits=2)} ms per update")
     print(f"  dcg update + buffer.sample(): {fmt('dcg_sampled.ms', digits=2)} ms per update")
-    if dcg_what_if is not None:
-        print(
-            f"  dcg update what-if (pre-sampled; foreach soft update, no find_spec('pandas')): "
-            f"{fmt('dcg_what_if.ms', digits=2)} ms per update"
-        )
     if sb3 is not None:
         print(
             f"  sb3 DDPG + HerReplayBuffer learn(), DummyVecEnv of {n_envs} {GYM_ID}: {fmt('sb3.steps_s')} env "
@@ -684,9 +635,6 @@ def main() -> None:
     lines.append((f"ratio dcg update / floor (plain torch) time: {r:.2f}x", "<= 1.2x", r <= GOALS["floor"]))
     r = med["dcg_sampled.ms"] / med["floor.ms"]
     lines.append((f"ratio dcg update+sample / floor (plain torch) time: {r:.2f}x", None, None))
-    if dcg_what_if is not None:
-        r = med["dcg_what_if.ms"] / med["floor.ms"]
-        lines.append((f"ratio dcg update what-if / floor (plain torch) time: {r:.2f}x", None, None))
     if sb3 is not None:
         r = med[f"{main_label}.updates_s_noeval"] / med["sb3.updates_s"]
         text = f"ratio dcg loop (evaluation left out, as SB3 does none) / sb3 loop updates per second: {r:.2f}x"

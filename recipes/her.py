@@ -25,19 +25,18 @@ from pathlib import Path
 
 import torch
 import yaml
-from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import TransformedEnv
-from torchrl.modules import MLP, TanhModule, ValueOperator
-from torchrl.objectives import SoftUpdate
+from torchrl.modules import MLP
 from tqdm import tqdm
 
 from dcg.checkpoint import write_file_atomically, write_folder_atomically
 from dcg.config import load_config
 from dcg.evaluation import coverage
-from dcg.modules import HERExploration, RunningNormalizer, TargetDiscriminator, normalized_input
-from dcg.objectives import HERDDPGLoss
+from dcg.modules import HERActor, HERCritic, HERExploration, RunningNormalizer, TargetDiscriminator
+from dcg.objectives import ForeachSoftUpdate, HERDDPGLoss
 from dcg.samplers import (
     DirectedHERProposer,
     FixedGoalProposer,
@@ -134,31 +133,23 @@ def main(argv: list[str]) -> dict:
     goal_norm = RunningNormalizer(goal_dim, clip=cfg["clip_obs"])
     hidden = cfg["hidden"]
     activation = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[cfg["activation"]]
-    actor = TensorDictSequential(
-        normalized_input([obs_norm, goal_norm]),
-        TensorDictModule(
-            MLP(
-                in_features=obs_dim + goal_dim,
-                out_features=task.action_dim,
-                num_cells=hidden,
-                activation_class=activation,
-            ),
-            ["policy_input"],
-            ["param"],
+    spec = env.action_spec_unbatched
+    actor = HERActor(
+        MLP(
+            in_features=obs_dim + goal_dim, out_features=task.action_dim, num_cells=hidden, activation_class=activation
         ),
-        TanhModule(in_keys=["param"], out_keys=["action"], spec=env.action_spec_unbatched),
+        [obs_norm, goal_norm],
+        low=spec.space.low,
+        high=spec.space.high,
     )
-    critic = TensorDictSequential(
-        normalized_input([obs_norm, goal_norm]),
-        ValueOperator(
-            MLP(
-                in_features=obs_dim + goal_dim + task.action_dim,
-                out_features=1,
-                num_cells=hidden,
-                activation_class=activation,
-            ),
-            in_keys=["policy_input", "action"],
+    critic = HERCritic(
+        MLP(
+            in_features=obs_dim + goal_dim + task.action_dim,
+            out_features=1,
+            num_cells=hidden,
+            activation_class=activation,
         ),
+        [obs_norm, goal_norm],
     )
     loss = HERDDPGLoss(
         actor,
@@ -171,7 +162,7 @@ def main(argv: list[str]) -> dict:
     loss.make_value_estimator(gamma=gamma)
     optim_actor = torch.optim.Adam(loss.actor_network_params.parameters(), lr=cfg["lr_actor"])
     optim_critic = torch.optim.Adam(loss.value_network_params.parameters(), lr=cfg["lr_critic"])
-    target_update = SoftUpdate(loss, eps=cfg["polyak"])
+    target_update = ForeachSoftUpdate(loss, eps=cfg["polyak"])
     explore = TensorDictSequential(actor, HERExploration(noise_std=cfg["noise_std"], random_prob=cfg["random_prob"]))
 
     # -- replay buffer with hindsight relabelling ---------------------------------------------------------------

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import torch
 from tensordict import TensorDictBase
+from torch import nn
+from torchrl.envs.utils import step_mdp
 from torchrl.objectives import DDPGLoss
+from torchrl.objectives.utils import distance_loss
 
 __all__ = ["HERDDPGLoss"]
 
@@ -22,11 +25,49 @@ class _ClippedEstimator:
         return getattr(self._estimator, name)
 
 
+class _ParameterSwap:
+    """Puts a fixed set of tensors into a module's parameter and buffer slots for a ``with`` block, and back.
+
+    What ``TensorDict.to_module`` does, for one module and one set of tensors known in advance: the slots are looked
+    up once, so entering and leaving are a few dict writes. When the tensors already fill the slots (the loss's
+    online networks), entering and leaving do nothing.
+    """
+
+    def __init__(self, module: nn.Module, params: TensorDictBase) -> None:
+        self.slots = []
+        for key, value in params.items(True, True):
+            key = key if isinstance(key, tuple) else (key,)
+            owner = module
+            for name in key[:-1]:
+                owner = owner._modules[name]
+            table = owner._parameters if key[-1] in owner._parameters else owner._buffers
+            self.slots.append((table, key[-1], value))
+        self.identity = all(table[name] is value for table, name, value in self.slots)
+        self.saved: list[list] = []
+
+    def __enter__(self) -> None:
+        if not self.identity:
+            self.saved.append([table[name] for table, name, _ in self.slots])
+            for table, name, value in self.slots:
+                table[name] = value
+
+    def __exit__(self, *exc) -> None:
+        if not self.identity:
+            for (table, name, _), old in zip(self.slots, self.saved.pop(), strict=True):
+                table[name] = old
+
+
 class HERDDPGLoss(DDPGLoss):
     """:class:`torchrl.objectives.DDPGLoss` with the two additions of HER's DDPG (Plappert et al., 2018).
 
     - the critic's TD target is clipped to ``target_clip`` (``[-1 / (1 - gamma), 0]`` for rewards in ``[-1, 0]``);
     - the actor loss adds ``action_l2 * mean(action ** 2)`` (actions in ``[-1, 1]``).
+
+    The losses are ``DDPGLoss``'s, computed with the same networks, parameters and value estimator; only the way
+    target and detached parameters are put into the networks differs: each set is swapped in through slots looked up
+    once (``TensorDict.to_module`` walks the module tree on every call, four times per update), and the online
+    networks, which already hold their parameters, are called as they are. Build the loss, then move it to its
+    device with ``.to()`` as usual; the slots are looked up again after a move.
 
     Args:
         actor_network, value_network: as for :class:`~torchrl.objectives.DDPGLoss`.
@@ -88,11 +129,47 @@ class HERDDPGLoss(DDPGLoss):
     def value_estimator(self, value) -> None:
         self._value_estimator = value
 
+    def _swap(self, name: str) -> _ParameterSwap:
+        # "_cache..." entries are erased with TorchRL's own caches (by .to() and friends): the slots are found again
+        swaps = self.__dict__.setdefault("_cache_swaps", {})
+        if name not in swaps:
+            module, params = {
+                "actor": (self.actor_network, self.actor_network_params),
+                "value": (self.value_network, self.value_network_params),
+                "detached_value": (self.value_network, self._cached_detached_value_params),
+                "target": (self.actor_critic, self._cached_target_params),
+            }[name]
+            swaps[name] = _ParameterSwap(module, params)
+        return swaps[name]
+
+    def loss_value(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
+        weights = self._maybe_get_priority_weight(tensordict)
+        td = tensordict.select(*self.value_network.in_keys, strict=False).detach()
+        with self._swap("value"):
+            self.value_network(td)
+        pred_val = td.get(self.tensor_keys.state_action_value).squeeze(-1)
+        with torch.no_grad(), self._swap("target"):  # the target actor, then the target critic, on the next step
+            next_td = self.actor_critic(step_mdp(tensordict, keep_other=False))
+        next_value = next_td.get(self.tensor_keys.state_action_value)
+        target_value = self.value_estimator.value_estimate(tensordict, next_value=next_value).squeeze(-1)
+        loss_value = distance_loss(pred_val, target_value, loss_function=self.loss_function)
+        td_error = (pred_val - target_value).pow(2).detach()
+        tensordict.set(self.tensor_keys.priority, td_error, inplace=True)
+        with torch.no_grad():
+            metadata = {
+                "td_error": td_error,
+                "pred_value": pred_val,
+                "target_value": target_value,
+                "target_value_max": target_value.max(),
+                "pred_value_max": pred_val.max(),
+            }
+        return self._reduce_loss(loss_value, tensordict=tensordict, weights=weights), metadata
+
     def loss_actor(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         td = tensordict.select(*self.actor_in_keys, *self.value_exclusive_keys, strict=False).detach()
-        with self.actor_network_params.to_module(self.actor_network, preserve_module_state=False):
+        with self._swap("actor"):
             td = self.actor_network(td)
-        with self._cached_detached_value_params.to_module(self.value_network, preserve_module_state=False):
+        with self._swap("detached_value"):  # the critic's parameters detached: the actor loss trains the actor only
             td = self.value_network(td)
         q = td.get(self.tensor_keys.state_action_value).squeeze(-1)
         action = td.get(self.tensor_keys.action) if hasattr(self.tensor_keys, "action") else td.get("action")
