@@ -4,7 +4,8 @@ One *loop* is what HER training does between updates of a cycle (REFERENCE.md se
 episodes from 2 envs (2 x 50 transitions, with trajectory ids), then sample 40 batches of 256 with
 ``future`` relabelling at ratio 0.8 (``k = 4``). Every buffer is pre-filled to ``--capacity`` transitions (1M) of
 50-step episodes before the clock starts. Peers, timed in the same run, in interleaved rounds (so load from other
-processes hits them alike), each on one CPU thread:
+processes hits them alike), each on one CPU thread and timed in this process's CPU time (``time.process_time``), so
+that other jobs on a shared machine do not inflate one peer more than another:
 
 * ``floor``: TorchRL's plain :class:`~torchrl.data.TensorDictReplayBuffer` with a ``RandomSampler``, sampling the
   same batches without relabelling (gathering 256 rows from a 1M-row storage is the cost no sampler avoids);
@@ -257,11 +258,11 @@ def run_size(goal, obs, act, args) -> dict[str, float]:
     gc.collect()
 
     def loop(peer, i):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         peer.write(i)
         for _ in range(SAMPLES_PER_LOOP):
             peer.sample()
-        return time.perf_counter() - t0
+        return time.process_time() - t0
 
     times: dict[str, list[float]] = {p.name: [] for p in peers}
     for peer in peers:  # warm-up

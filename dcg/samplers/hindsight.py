@@ -9,7 +9,8 @@ Bookkeeping: every stored row knows its trajectory slot and its step within the 
 slot keeps a small table from step to storage row plus the window of its steps still in the buffer. Writes cost
 O(rows written) (done lazily, at the next sample, because a sampler only sees the storage when it samples);
 sampling costs O(batch). No work scales with the buffer size, except a rare re-layout when a trajectory outgrows
-the table (amortised, the table doubles).
+the table (amortised, the table doubles). Draws are made ``batches_ahead`` batches at a time (one set of array ops
+for several samples) and dropped as soon as anything is written.
 """
 
 from __future__ import annotations
@@ -74,6 +75,9 @@ class HindsightSampler(Sampler):
             goal achieved *after* the action. (TorchRL's own HER buffer defaults to the pre-action goal.)
         traj_key (NestedKey): the trajectory id entry. Default ``("collector", "traj_ids")``.
         done_key (NestedKey): the done flag used when ``traj_key`` is absent. Default ``("next", "done")``.
+        batches_ahead (int): how many batches' rows and goals one draw prepares (default ``8``): the per-sample
+            Python overhead is shared by that many samples. The prepared batches are dropped, unused, at the next
+            write through the buffer, so every sample reflects the data written before it; ``1`` draws per sample.
 
     Examples:
         >>> import torch
@@ -122,6 +126,7 @@ class HindsightSampler(Sampler):
         achieved_goal_key: NestedKey = ("next", "achieved_goal"),
         traj_key: NestedKey = ("collector", "traj_ids"),
         done_key: NestedKey = ("next", "done"),
+        batches_ahead: int = 8,
     ) -> None:
         if strategy not in STRATEGIES:
             raise ValueError(f"strategy must be one of {STRATEGIES}, got {strategy!r}.")
@@ -135,8 +140,12 @@ class HindsightSampler(Sampler):
             relabel_ratio = 0.8
         if not isinstance(relabel_ratio, (int, float)) or not 0.0 <= relabel_ratio <= 1.0:
             raise ValueError(f"relabel_ratio must be a number in [0, 1], got {relabel_ratio!r}.")
+        if not isinstance(batches_ahead, int) or isinstance(batches_ahead, bool) or batches_ahead < 1:
+            raise ValueError(f"batches_ahead must be an int >= 1, got {batches_ahead!r}.")
         self.strategy = strategy
         self.relabel_ratio = float(relabel_ratio)
+        self.batches_ahead = batches_ahead
+        self._ahead_lock = threading.Lock()
         self.achieved_goal_key = _as_key(achieved_goal_key)
         self.traj_key = _as_key(traj_key)
         self.done_key = _as_key(done_key)
@@ -145,6 +154,7 @@ class HindsightSampler(Sampler):
 
     # -- bookkeeping ------------------------------------------------------------------------------------------
     def _reset_bookkeeping(self) -> None:
+        self._ahead = None  # batches drawn ahead: (n, batch_size, next batch, index, goal_rows, goals, relabel)
         self._pending: list[torch.Tensor] = []
         self._row_slot = torch.full((0,), -1, dtype=torch.long)  # storage row -> trajectory slot (-1: none)
         self._row_step = torch.zeros(0, dtype=torch.long)  # storage row -> step within its trajectory
@@ -161,6 +171,7 @@ class HindsightSampler(Sampler):
     def extend(self, index: torch.Tensor) -> None:
         """Records written rows; they are read from the storage at the next :meth:`sample`."""
         index = torch.as_tensor(index)
+        self._ahead = None  # batches drawn before this write must not be used after it
         if index.ndim > 1:
             raise ValueError(
                 "HindsightSampler needs a 1-D storage of single transitions: flatten batches with data.reshape(-1) "
@@ -310,18 +321,30 @@ class HindsightSampler(Sampler):
         n = len(storage)
         if n == 0:
             raise RuntimeError("Cannot sample from an empty replay buffer.")
-        self._process_pending(storage)
+        with self._ahead_lock:  # prefetching buffers sample from several threads
+            self._process_pending(storage)
+            ahead = self._ahead
+            if ahead is None or ahead[0] != n or ahead[1] != batch_size or ahead[2] == self.batches_ahead:
+                ahead = self._ahead = [n, batch_size, 0, *self._draw(storage, n, batch_size * self.batches_ahead)]
+            rows = slice(ahead[2] * batch_size, (ahead[2] + 1) * batch_size)
+            ahead[2] += 1
+        index, goal_rows, goals, relabel = (t[rows] for t in ahead[3:])
+        self._local.pending = (index, goal_rows, goals, relabel)
+        return index, {}
+
+    def _draw(self, storage: Storage, n: int, size: int) -> tuple[torch.Tensor, ...]:
+        """``size`` uniform rows of the ``n`` stored, their relabel decisions, goal rows and goals."""
         td = self._storage_td(storage)
         achieved = td.get(self.achieved_goal_key, None)
         if achieved is None:
             raise KeyError(f"HindsightSampler reads hindsight goals from {self.achieved_goal_key!r}, not in the data.")
-        # This runs for every sampled batch, so it is kept to few gathers from large arrays (in a 1M-row buffer each
-        # costs a TLB miss per sampled row) and element-wise ops on batch-sized arrays. The draws come from torch's
-        # generator (the buffer's, else the global one), so seeding torch seeds the sampler; the arithmetic runs on
-        # numpy views of the (CPU) bookkeeping, several times cheaper per op than torch calls on 256 elements.
+        # This is kept to few gathers from large arrays (in a 1M-row buffer each costs a TLB miss per sampled row)
+        # and element-wise ops on batch-sized arrays. The draws come from torch's generator (the buffer's, else the
+        # global one), so seeding torch seeds the sampler; the arithmetic runs on numpy views of the (CPU)
+        # bookkeeping, several times cheaper per op than torch calls on a few hundred elements.
         # One draw of 53-bit uniforms gives the rows, the relabel decisions and the goal steps (its floor(u * n) are
         # uniform to within n / 2**53; the clamps only guard against rounding).
-        u = torch.rand(3, batch_size, generator=self._rng, dtype=torch.float64).numpy()
+        u = torch.rand(3, size, generator=self._rng, dtype=torch.float64).numpy()
         index_np = np.minimum((u[0] * n).astype(np.int64), n - 1)
         index = torch.from_numpy(index_np)
         relabel = u[1] < self.relabel_ratio
@@ -352,8 +375,7 @@ class HindsightSampler(Sampler):
                 goal_rows[miss] = self._table.numpy().reshape(-1)[slot[miss] * width + (tp & (width - 1))]
         goal_rows = torch.from_numpy(np.where(relabel, goal_rows, index_np))
         goals = achieved.index_select(0, goal_rows if achieved.device.type == "cpu" else goal_rows.to(achieved.device))
-        self._local.pending = (index, goal_rows, goals, torch.from_numpy(relabel))
-        return index, {}
+        return index, goal_rows, goals, torch.from_numpy(relabel)
 
     def take_relabelling(self, batch_size: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Returns (and forgets) the last sample's ``(index, goal_rows, goals, relabel_mask)`` of this thread.
@@ -404,6 +426,7 @@ class HindsightSampler(Sampler):
         }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self._ahead = None
         self.strategy = state_dict["strategy"]
         self.relabel_ratio = state_dict["relabel_ratio"]
         self._pending = [p.clone() for p in state_dict["pending"]]

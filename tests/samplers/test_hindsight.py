@@ -189,11 +189,12 @@ def run_interleaved(sampler, rb, strategy, *, check_every=1, final_draws=20000):
         stored = rb.storage._storage[: len(rb)]
         # the reference agrees with what the storage holds
         assert [tuple(map(int, x)) for x in stored["achieved_goal"].tolist()] == rows[: len(rb)]
-        index, goal_rows, goals, relabel = draw(sampler, rb, 256)
-        total += len(index)
-        total_relabelled += check_draws(
-            strategy, index, goal_rows, goals, relabel, rows, steps, stored["next", "achieved_goal"]
-        )
+        for _ in range(3):  # the second and third come from the batches drawn ahead with the first (until a write)
+            index, goal_rows, goals, relabel = draw(sampler, rb, 256)
+            total += len(index)
+            total_relabelled += check_draws(
+                strategy, index, goal_rows, goals, relabel, rows, steps, stored["next", "achieved_goal"]
+            )
     assert len(history) > 10 * CAPACITY
     rows, steps = reference(history, CAPACITY)
     stored = rb.storage._storage[: len(rb)]
@@ -510,6 +511,8 @@ def test_prefetch_threads_keep_their_own_goals():
         ({"k": -1}, "k must be an int >= 0"),
         ({"k": 2.0}, "k must be an int >= 0"),
         ({"k": True}, "k must be an int >= 0"),
+        ({"batches_ahead": 0}, "batches_ahead must be an int >= 1"),
+        ({"batches_ahead": 2.0}, "batches_ahead must be an int >= 1"),
     ],
 )
 def test_bad_arguments(kwargs, match):
