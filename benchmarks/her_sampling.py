@@ -12,6 +12,10 @@ that other jobs on a shared machine do not inflate one peer more than another:
 * ``dcg``: :class:`dcg.samplers.HindsightSampler` + :class:`dcg.transforms.HindsightRelabel` in a
   ``TensorDictReplayBuffer`` over a ``LazyTensorStorage`` (pre-filled through ``extend``, so its bookkeeping is the
   real one; the full buffer wraps at every write);
+* ``floor-gather`` and ``dcg-gather``: the same two on :class:`dcg.storages.IndexSelectStorage`, which gathers the
+  sampled rows with ``index_select`` (what ``recipes/her.py`` uses). The floor goal compares dcg with the floor on
+  the same storage (``LazyTensorStorage``: what relabelling adds); the throughput goals take dcg as the recipe runs
+  it (``dcg-gather``), and the script prints dcg on ``LazyTensorStorage`` against the peers too;
 * ``torchrl-her``: :class:`torchrl.data.HERReplayBuffer` with ``achieved_goal_key=("next", "achieved_goal")``
   (its default, the pre-action goal, is off by one step), given twice the capacity because it crashes at the first
   sample after a write into a full storage (REFERENCE.md section 3);
@@ -49,6 +53,7 @@ from torchrl.data import HERReplayBuffer, LazyTensorStorage, RandomSampler, Tens
 
 from dcg.reward import GoalReward
 from dcg.samplers import HindsightSampler
+from dcg.storages import IndexSelectStorage
 from dcg.transforms import HindsightRelabel
 
 EPISODE = 50
@@ -103,18 +108,18 @@ def _extend_in_chunks(rb, prefill: TensorDict, chunk: int = 100_000) -> None:
         rb.extend(prefill[start : start + chunk])
 
 
-def make_floor(prefill, writes, capacity):
-    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(capacity), sampler=RandomSampler(), batch_size=BATCH)
+def make_floor(prefill, writes, capacity, storage=LazyTensorStorage, name="floor"):
+    rb = TensorDictReplayBuffer(storage=storage(capacity), sampler=RandomSampler(), batch_size=BATCH)
     _extend_in_chunks(rb, prefill)
     peer = Peer()
-    peer.name, peer.write, peer.sample = "floor", lambda i: rb.extend(writes[i]), rb.sample
+    peer.name, peer.write, peer.sample = name, lambda i: rb.extend(writes[i]), rb.sample
     return peer
 
 
-def make_dcg(prefill, writes, capacity):
+def make_dcg(prefill, writes, capacity, storage=LazyTensorStorage, name="dcg"):
     sampler = HindsightSampler(strategy="future", relabel_ratio=RATIO)
     rb = TensorDictReplayBuffer(
-        storage=LazyTensorStorage(capacity),
+        storage=storage(capacity),
         sampler=sampler,
         transform=HindsightRelabel(sampler, REWARD),
         batch_size=BATCH,
@@ -123,8 +128,16 @@ def make_dcg(prefill, writes, capacity):
     batch = rb.sample()  # processes the pre-fill's bookkeeping (O(rows written), once)
     assert bool(batch["relabelled"].any())
     peer = Peer()
-    peer.name, peer.write, peer.sample = "dcg", lambda i: rb.extend(writes[i]), rb.sample
+    peer.name, peer.write, peer.sample = name, lambda i: rb.extend(writes[i]), rb.sample
     return peer
+
+
+def make_floor_gather(prefill, writes, capacity):
+    return make_floor(prefill, writes, capacity, IndexSelectStorage, "floor-gather")
+
+
+def make_dcg_gather(prefill, writes, capacity):
+    return make_dcg(prefill, writes, capacity, IndexSelectStorage, "dcg-gather")
 
 
 def make_torchrl_her(prefill, writes, capacity):
@@ -242,7 +255,7 @@ def run_size(goal, obs, act, args) -> dict[str, float]:
     n_prefill = args.capacity // EPISODE
     prefill = transitions(n_prefill, goal, obs, act, first_traj=0)
     writes = [transitions(N_ENVS, goal, obs, act, first_traj=n_prefill + N_ENVS * i) for i in range(n_loops)]
-    makers = [make_floor, make_dcg, make_torchrl_her]
+    makers = [make_floor, make_floor_gather, make_dcg, make_dcg_gather, make_torchrl_her]
     try:
         import stable_baselines3  # noqa: F401
 
@@ -279,7 +292,9 @@ def run_size(goal, obs, act, args) -> dict[str, float]:
 
 LABELS = {
     "floor": "TorchRL TensorDictReplayBuffer + RandomSampler, no relabelling",
+    "floor-gather": "the same on dcg's IndexSelectStorage",
     "dcg": "dcg HindsightSampler + HindsightRelabel, LazyTensorStorage",
+    "dcg-gather": "the same on dcg's IndexSelectStorage (as recipes/her.py runs it)",
     "torchrl-her": 'torchrl.data.HERReplayBuffer, achieved_goal_key=("next", "achieved_goal")',
     "sb3-her": "stable_baselines3 HerReplayBuffer, n_envs=2, DummyVecEnv",
 }
@@ -315,19 +330,26 @@ def main() -> None:
         ms = {k: 1e3 * v for k, v in run_size(goal, obs, act, args).items()}
         for name, value in ms.items():
             print(f"  {name:12s} {value:8.2f} ms/loop   ({LABELS[name]})")
-        for peer, goal_ratio in GOALS.items():
-            if peer not in ms:
+        lines = [  # (text, ratio, goal, at least or at most)
+            ("dcg/floor time, both on LazyTensorStorage", ms["dcg"] / ms["floor"], GOALS["floor"], "<="),
+            (
+                "dcg-gather/floor-gather time, both on IndexSelectStorage",
+                ms["dcg-gather"] / ms["floor-gather"],
+                None,
+                "",
+            ),
+        ]
+        for peer in ("torchrl-her", "sb3-her"):
+            if peer in ms:
+                lines.append((f"dcg-gather/{peer} throughput", ms[peer] / ms["dcg-gather"], GOALS[peer], ">="))
+                lines.append((f"dcg/{peer} throughput (dcg on LazyTensorStorage)", ms[peer] / ms["dcg"], None, ""))
+        for text, ratio, goal_ratio, sense in lines:
+            if goal_ratio is None:
+                print(f"  ratio {text}: {ratio:5.2f}x")
                 continue
-            if peer == "floor":
-                ratio = ms["dcg"] / ms["floor"]
-                met = ratio <= goal_ratio
-                what = f"ratio dcg/floor time:              {ratio:5.2f}x (goal <= {goal_ratio}x)"
-            else:
-                ratio = ms[peer] / ms["dcg"]
-                met = ratio >= goal_ratio
-                what = f"ratio dcg/{peer} throughput: {ratio:5.2f}x (goal >= {goal_ratio}x)"
+            met = ratio <= goal_ratio if sense == "<=" else ratio >= goal_ratio
             met_all &= met
-            print(f"  {what}: {'met' if met else 'MISSED'}")
+            print(f"  ratio {text}: {ratio:5.2f}x (goal {sense} {goal_ratio}x): {'met' if met else 'MISSED'}")
     print("all goals met" if met_all else "some goals missed")
 
 

@@ -69,7 +69,7 @@ import yaml
 from tensordict.nn import TensorDictSequential
 from torch import nn
 from torchrl.collectors import Collector
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data import TensorDictReplayBuffer
 from torchrl.envs import TransformedEnv
 from torchrl.modules import MLP
 
@@ -79,6 +79,7 @@ from dcg.evaluation import coverage, grid_goal_sets
 from dcg.modules import HERActor, HERCritic, HERExploration, RunningNormalizer
 from dcg.objectives import ForeachSoftUpdate, HERDDPGLoss
 from dcg.samplers import HindsightSampler, UniformGoalProposer
+from dcg.storages import IndexSelectStorage
 from dcg.transforms import HindsightRelabel, ResetGoal
 
 CONFIG = Path(__file__).resolve().parents[1] / "recipes" / "configs" / "her.yaml"
@@ -158,7 +159,7 @@ class DCG:
         )
         self.sampler = HindsightSampler(strategy=cfg["relabel"]["strategy"], k=cfg["relabel"]["k"])
         self.buffer = TensorDictReplayBuffer(
-            storage=LazyTensorStorage(cfg["buffer_size"]),
+            storage=IndexSelectStorage(cfg["buffer_size"]),
             sampler=self.sampler,
             transform=HindsightRelabel(self.sampler, reward_fn),
             batch_size=cfg["batch_size"],

@@ -27,7 +27,7 @@ import torch
 import yaml
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data import TensorDictReplayBuffer
 from torchrl.envs import TransformedEnv
 from torchrl.modules import MLP
 from tqdm import tqdm
@@ -44,6 +44,7 @@ from dcg.samplers import (
     NearestAchievedGoalProposer,
     TargetGoalProposer,
 )
+from dcg.storages import IndexSelectStorage
 from dcg.tasks import make_task
 from dcg.transforms import HindsightRelabel, ResetGoal
 
@@ -168,7 +169,7 @@ def main(argv: list[str]) -> dict:
     # -- replay buffer with hindsight relabelling ---------------------------------------------------------------
     sampler = HindsightSampler(strategy=cfg["relabel"]["strategy"], k=cfg["relabel"]["k"])
     buffer = TensorDictReplayBuffer(
-        storage=LazyTensorStorage(cfg["buffer_size"]),
+        storage=IndexSelectStorage(cfg["buffer_size"]),
         sampler=sampler,
         transform=HindsightRelabel(sampler, reward_fn),
         batch_size=cfg["batch_size"],

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +40,21 @@ def _as_key(key: NestedKey) -> NestedKey:
         return key
     key = tuple(key)
     return key[0] if len(key) == 1 else key
+
+
+@dataclass
+class _Block:
+    """``batches_ahead`` samples drawn together: rows, relabel decisions, goal rows, goals, achieved goals."""
+
+    n: int  # the stored length they were drawn from
+    batch_size: int
+    index: torch.Tensor
+    goal_rows: torch.Tensor
+    goals: torch.Tensor
+    relabel: torch.Tensor
+    achieved: torch.Tensor  # the sampled rows' own achieved goals
+    used: int = 0  # batches handed out
+    rewards: tuple | None = None  # (reward_and_success, reward, success) for all the batches, computed on first use
 
 
 class HindsightSampler(Sampler):
@@ -75,7 +92,7 @@ class HindsightSampler(Sampler):
             goal achieved *after* the action. (TorchRL's own HER buffer defaults to the pre-action goal.)
         traj_key (NestedKey): the trajectory id entry. Default ``("collector", "traj_ids")``.
         done_key (NestedKey): the done flag used when ``traj_key`` is absent. Default ``("next", "done")``.
-        batches_ahead (int): how many batches' rows and goals one draw prepares (default ``8``): the per-sample
+        batches_ahead (int): how many batches' rows and goals one draw prepares (default ``20``): the per-sample
             Python overhead is shared by that many samples. The prepared batches are dropped, unused, at the next
             write through the buffer, so every sample reflects the data written before it; ``1`` draws per sample.
 
@@ -126,7 +143,7 @@ class HindsightSampler(Sampler):
         achieved_goal_key: NestedKey = ("next", "achieved_goal"),
         traj_key: NestedKey = ("collector", "traj_ids"),
         done_key: NestedKey = ("next", "done"),
-        batches_ahead: int = 8,
+        batches_ahead: int = 20,
     ) -> None:
         if strategy not in STRATEGIES:
             raise ValueError(f"strategy must be one of {STRATEGIES}, got {strategy!r}.")
@@ -154,7 +171,7 @@ class HindsightSampler(Sampler):
 
     # -- bookkeeping ------------------------------------------------------------------------------------------
     def _reset_bookkeeping(self) -> None:
-        self._ahead = None  # batches drawn ahead: (n, batch_size, next batch, index, goal_rows, goals, relabel)
+        self._ahead: _Block | None = None  # the batches drawn ahead
         self._pending: list[torch.Tensor] = []
         self._row_slot = torch.full((0,), -1, dtype=torch.long)  # storage row -> trajectory slot (-1: none)
         self._row_step = torch.zeros(0, dtype=torch.long)  # storage row -> step within its trajectory
@@ -323,17 +340,17 @@ class HindsightSampler(Sampler):
             raise RuntimeError("Cannot sample from an empty replay buffer.")
         with self._ahead_lock:  # prefetching buffers sample from several threads
             self._process_pending(storage)
-            ahead = self._ahead
-            if ahead is None or ahead[0] != n or ahead[1] != batch_size or ahead[2] == self.batches_ahead:
-                ahead = self._ahead = [n, batch_size, 0, *self._draw(storage, n, batch_size * self.batches_ahead)]
-            rows = slice(ahead[2] * batch_size, (ahead[2] + 1) * batch_size)
-            ahead[2] += 1
-        index, goal_rows, goals, relabel = (t[rows] for t in ahead[3:])
-        self._local.pending = (index, goal_rows, goals, relabel)
-        return index, {}
+            block = self._ahead
+            if block is None or block.n != n or block.batch_size != batch_size or block.used == self.batches_ahead:
+                block = self._ahead = _Block(n, batch_size, *self._draw(storage, n, batch_size * self.batches_ahead))
+            rows = slice(block.used * batch_size, (block.used + 1) * batch_size)
+            block.used += 1
+        self._local.pending = (block.index[rows], block.goal_rows[rows], block.goals[rows], block.relabel[rows])
+        self._local.block = (block, rows)
+        return self._local.pending[0], {}
 
     def _draw(self, storage: Storage, n: int, size: int) -> tuple[torch.Tensor, ...]:
-        """``size`` uniform rows of the ``n`` stored, their relabel decisions, goal rows and goals."""
+        """``size`` uniform rows of the ``n`` stored, their relabel decisions, goal rows, goals and achieved goals."""
         td = self._storage_td(storage)
         achieved = td.get(self.achieved_goal_key, None)
         if achieved is None:
@@ -374,8 +391,10 @@ class HindsightSampler(Sampler):
                 tp = t[miss] + d[miss]
                 goal_rows[miss] = self._table.numpy().reshape(-1)[slot[miss] * width + (tp & (width - 1))]
         goal_rows = torch.from_numpy(np.where(relabel, goal_rows, index_np))
-        goals = achieved.index_select(0, goal_rows if achieved.device.type == "cpu" else goal_rows.to(achieved.device))
-        return index, goal_rows, goals, torch.from_numpy(relabel)
+        on_cpu = achieved.device.type == "cpu"
+        goals = achieved.index_select(0, goal_rows if on_cpu else goal_rows.to(achieved.device))
+        own = achieved.index_select(0, index if on_cpu else index.to(achieved.device))  # for the block's rewards
+        return index, goal_rows, goals, torch.from_numpy(relabel), own
 
     def take_relabelling(self, batch_size: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Returns (and forgets) the last sample's ``(index, goal_rows, goals, relabel_mask)`` of this thread.
@@ -396,6 +415,20 @@ class HindsightSampler(Sampler):
                 "be the buffer's first transform."
             )
         return pending
+
+    def take_rewards(self, reward_and_success: Callable) -> tuple[torch.Tensor, torch.Tensor]:
+        """The hindsight reward and success of the last sample's rows, for the goals :meth:`take_relabelling` gave.
+
+        ``reward_and_success(achieved, goals) -> (reward, success)`` is called once for all the batches drawn
+        together (see ``batches_ahead``), on the sampled rows' ``achieved_goal_key`` and their hindsight goals (the
+        rows' own goals where not relabelled), and the slice of this sample is returned. Call it after
+        :meth:`take_relabelling`, with the same function for every sample.
+        """
+        block, rows = self._local.block
+        with self._ahead_lock:
+            if block.rewards is None or block.rewards[0] != reward_and_success:  # bound methods compare equal
+                block.rewards = (reward_and_success, *reward_and_success(block.achieved, block.goals))
+        return block.rewards[1][rows], block.rewards[2][rows]
 
     def trajectory_of(self, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The ``(trajectory id, step)`` the sampler holds for storage rows (processed writes only; id -1: none)."""

@@ -136,7 +136,12 @@ class HindsightRelabel(Transform):
         if old_reward is None:
             raise KeyError(f"HindsightRelabel recomputes {self.reward_key!r}, not in the sample.")
         both = getattr(self.reward_fn, "reward_and_success", None)
-        if both is not None:  # one distance computation for both
+        if both is not None and achieved_key == self.sampler.achieved_goal_key:
+            # the sampler's rows' achieved goals: rewards computed once for the batches it drew together
+            reward, success = self.sampler.take_rewards(both)
+            if device is not None and reward.device != device:
+                reward, success = reward.to(device), success.to(device)
+        elif both is not None:  # one distance computation for both
             reward, success = both(achieved, goals)
         else:
             reward = self.reward_fn(achieved, goals)

@@ -94,6 +94,33 @@ def test_goals_reward_success_and_mask():
     assert torch.equal(batch["next", "done"], batch["next", "truncated"])
 
 
+class CountingReward(GoalReward):
+    calls = 0
+
+    def reward_and_success(self, achieved, desired):
+        self.calls += 1
+        return super().reward_and_success(achieved, desired)
+
+
+def test_rewards_computed_once_per_block_of_batches_and_right_for_each():
+    torch.manual_seed(1)
+    sampler = HindsightSampler(strategy="future", relabel_ratio=0.5, batches_ahead=4)
+    reward = CountingReward(0.02)
+    _, rb = buffer(sampler, transform=HindsightRelabel(sampler, reward), batch_size=64)
+    rb.extend(episodes(10, 8))
+    for _ in range(6):  # batches 0-3 from the first block, 4-5 from the second
+        batch = rb.sample()
+        rel = batch["relabelled"].squeeze(-1)
+        want = REWARD(batch["next", "achieved_goal"][rel], batch["desired_goal"][rel])
+        assert torch.equal(batch["next", "reward"][rel], want)
+        assert torch.equal(batch["next", "success"][rel], want == 0)
+        assert bool((batch["next", "reward"][~rel] == 7).all())
+    assert reward.calls == 2
+    rb.extend(episodes(1, 8))  # a write drops the rest of the second block: the next sample draws a third
+    rb.sample()
+    assert reward.calls == 3
+
+
 @pytest.mark.parametrize("storage", ["tensor", "memmap"])
 def test_stored_data_never_modified(storage, tmp_path):
     """The relabelling updates the sample's tensors in place: they must be copies, never views of the storage."""
