@@ -83,7 +83,9 @@ def curves(runs: Runs, key: str, x: str = "env_steps") -> dict[str, tuple[torch.
     return {m: (seeds[0][x], torch.stack([r[key] for r in seeds])) for m, seeds in runs.items()}
 
 
-def coverage_table(runs: Runs, *, x: Sequence[str] = ("env_steps",), thresholds: Sequence[float] = (0.5, 0.9)) -> str:
+def coverage_table(
+    runs: Runs, *, x: Sequence[str] = ("env_steps",), thresholds: Sequence[float] = (0.5, 0.9), last: int = 1
+) -> str:
     """A markdown table: per method, ``x`` to each threshold of target coverage, and the final coverages.
 
     Args:
@@ -93,6 +95,8 @@ def coverage_table(runs: Runs, *, x: Sequence[str] = ("env_steps",), thresholds:
         x (sequence of str): the progress columns to report (e.g. ``("iteration", "env_steps")``); the first one
             decides which seeds reached a threshold.
         thresholds (sequence of float): target-coverage thresholds. Default 50% and 90%.
+        last (int): the final coverages are each seed's mean over its last ``last`` evaluations (default ``1``: the
+            last one), which steadies methods whose coverage swings from one evaluation to the next.
 
     Returns:
         the table and a note on how it was computed, as markdown.
@@ -108,7 +112,12 @@ def coverage_table(runs: Runs, *, x: Sequence[str] = ("env_steps",), thresholds:
     header = ["method", "seeds"]
     for t in thresholds:
         header += [f"{' / '.join(names)} to {t:.0%} target coverage", "reached"]
-    header += ["final target coverage", "final whole-space coverage"]
+    if not isinstance(last, int) or isinstance(last, bool) or last < 1:
+        raise ValueError(f"last must be an int >= 1, got {last!r}.")
+    for kind in ("target", "whole-space"):
+        header.append(
+            f"final {kind} coverage" if last == 1 else f"{kind} coverage, mean of the last {last} evaluations"
+        )
     lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for method, seeds in runs.items():
         cells = [method, str(len(seeds))]
@@ -124,13 +133,14 @@ def coverage_table(runs: Runs, *, x: Sequence[str] = ("env_steps",), thresholds:
                 parts.append(f"{mean:,.0f} ± {half:,.0f}" if reached > 1 else f"{mean:,.0f}")
             cells += [" / ".join(parts), f"{reached}/{len(seeds)}"]
         for key in ("coverage_target", "coverage_space"):
-            mean, half = mean_ci(torch.stack([r[key][-1] for r in seeds]))
+            mean, half = mean_ci(torch.stack([r[key][-last:].mean() for r in seeds]))
             text = f"{mean:.2f}" if len(seeds) < 2 else f"{mean:.2f} ± {half:.2f}"
             cells.append("n/a" if torch.isnan(mean) else text)
         lines.append("| " + " | ".join(cells) + " |")
-    last = {column: int(next(iter(runs.values()))[0][column][-1]) for column in x}
-    at = ", ".join(f"{v:,} {n if n.endswith('s') else n + 's'}" for v, n in zip(last.values(), names, strict=True))
+    ends = {column: int(next(iter(runs.values()))[0][column][-1]) for column in x}
+    at = ", ".join(f"{v:,} {n if n.endswith('s') else n + 's'}" for v, n in zip(ends.values(), names, strict=True))
     return "\n".join(lines) + (
-        f"\n\nTo a threshold: mean ± 95% CI over the seeds that reached it; final coverage: at {at}, mean ± 95% "
-        "CI over all seeds.\n"
+        "\n\nTo a threshold: mean ± 95% CI over the seeds that reached it; final coverage: "
+        + (f"at {at}" if last == 1 else f"each seed's mean over its last {last} evaluations, up to {at}")
+        + ", mean ± 95% CI over all seeds.\n"
     )

@@ -45,7 +45,7 @@ def main(argv: list[str]) -> None:
     fig.tight_layout()
     fig.savefig(out / f"{name}_coverage.png", dpi=120)
 
-    table = coverage_table(runs)
+    table = coverage_table(runs, last=int(args.get("last", "1")))
     (out / f"{name}_table.md").write_text(table)
     print(table)
 

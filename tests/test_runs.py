@@ -1,5 +1,6 @@
 """dcg.runs: loading a sweep's metrics and the coverage table."""
 
+import pytest
 import torch
 
 from dcg.runs import complete_runs, coverage_table, curves, load_runs
@@ -32,3 +33,11 @@ def test_load_order_complete_and_table(tmp_path):
     assert b.startswith("| b | 2 | 2 ± 6 / 150 ± 635 | 2/2 | 2 ± 6 / 250 ± 635 | 2/2 | 0.92 ± 0.32 | 0.35 ± 0.64 |")
     assert a == "| a | 1 | never | 0/1 | never | 0/1 | 0.10 | 0.60 |"
     assert "at 3 iterations, 300 env steps" in lines[-1]
+
+    # the final coverages as each seed's mean over its last 2 evaluations: b (0.6 + 0.95) / 2 and 0.9, mean 0.84
+    lines = coverage_table(runs, x=("iteration",), last=2).splitlines()
+    assert "target coverage, mean of the last 2 evaluations" in lines[0]
+    assert lines[2].endswith("| 0.84 ± 0.79 | 0.28 ± 0.32 |") and lines[3].endswith("| 0.05 | 0.55 |")
+    assert "mean over its last 2 evaluations, up to 3 iterations" in lines[-1]
+    with pytest.raises(ValueError, match="last must be an int >= 1"):
+        coverage_table(runs, last=0)
