@@ -129,23 +129,24 @@ class HindsightRelabel(Transform):
                 )
             merge(key, old, goals)
         achieved_key = self.achieved_goal_key or self.sampler.achieved_goal_key
-        achieved = tensordict.get(achieved_key, None)
-        if achieved is None:
-            raise KeyError(f"HindsightRelabel computes the reward from {achieved_key!r}, not in the sample.")
         old_reward = tensordict.get(self.reward_key, None)
         if old_reward is None:
             raise KeyError(f"HindsightRelabel recomputes {self.reward_key!r}, not in the sample.")
         both = getattr(self.reward_fn, "reward_and_success", None)
         if both is not None and achieved_key == self.sampler.achieved_goal_key:
-            # the sampler's rows' achieved goals: rewards computed once for the batches it drew together
+            # the sampler read these rows' achieved goals: rewards computed once for the batches it drew together
             reward, success = self.sampler.take_rewards(both)
             if device is not None and reward.device != device:
                 reward, success = reward.to(device), success.to(device)
-        elif both is not None:  # one distance computation for both
-            reward, success = both(achieved, goals)
         else:
-            reward = self.reward_fn(achieved, goals)
-            success = self._success(achieved, goals, reward)
+            achieved = tensordict.get(achieved_key, None)
+            if achieved is None:
+                raise KeyError(f"HindsightRelabel computes the reward from {achieved_key!r}, not in the sample.")
+            if both is not None:  # one distance computation for both
+                reward, success = both(achieved, goals)
+            else:
+                reward = self.reward_fn(achieved, goals)
+                success = self._success(achieved, goals, reward)
         merge(self.reward_key, old_reward, reward)
         old_success = tensordict.get(self.success_key, None)
         if old_success is not None:
