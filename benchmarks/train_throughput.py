@@ -13,7 +13,7 @@ the shared machine hits every peer alike):
    ``TensorDictReplayBuffer`` with ``HindsightSampler`` + ``HindsightRelabel``, ``HERActor`` / ``HERCritic``,
    ``HERDDPGLoss``, ``ForeachSoftUpdate``,
    the coverage evaluation every ``eval_every`` cycles and its metrics row). Reported: env steps/s, updates/s and
-   where the wall time goes: gradient updates (buffer sample + loss + backward + optimiser steps + soft update)
+   where the time goes: gradient updates (buffer sample + loss + backward + optimiser steps + soft update)
    against collection, bookkeeping (trajectory ids, proposer, normalisers, buffer extend and the sampler's
    processing of the written rows, which it otherwise does lazily inside the next sample) and evaluation + logging.
    Checkpointing is timed once on its own (full run only), not in the fraction. The full run adds two settings:
@@ -37,7 +37,7 @@ calls ``torch.set_flush_denormal(True)`` for every peer (values below 1.2e-38 be
 measures without it, as ``recipes/her.py`` runs.
 
 Prints the figures, then one line per ratio (containing "ratio" and the peer's name) with its goal: at least 80 %
-of the dcg loop's wall time in gradient updates, a dcg update within 1.2x of the floor's time, and dcg's loop at
+of the dcg loop's time in gradient updates, a dcg update within 1.2x of the floor's time, and dcg's loop at
 least 1.5x SB3's updates per second.
 
 Usage (from the repository root; the SB3 peer needs ``pip install stable-baselines3==2.9.2``, skipped if absent)::
@@ -605,7 +605,7 @@ def main() -> None:
                 ("untimed", "untimed"),
             )
         )
-        print(f"    wall time: {parts}")
+        print(f"    time: {parts}")
         ms_update, ms_other = med[f"{label}.ms_update"], med[f"{label}.ms_other"]
         print(
             f"    {fmt(f'{label}.ms_update', digits=2)} ms per update (sample included); per cycle "
@@ -630,7 +630,7 @@ def main() -> None:
     lines = []
     for label, _ in loops:
         frac = med[f"{label}.frac_updates"]
-        text = f"ratio dcg loop {label}: {100 * frac:.1f} % of wall time in gradient updates"
+        text = f"ratio dcg loop {label}: {100 * frac:.1f} % of its time in gradient updates"
         lines.append((text, ">= 80 %", frac >= GOALS["fraction"]))
     r = med["dcg_pre.ms"] / med["floor.ms"]
     lines.append((f"ratio dcg update / floor (plain torch) time: {r:.2f}x", "<= 1.2x", r <= GOALS["floor"]))
