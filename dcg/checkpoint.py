@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import csv
 import os
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
-__all__ = ["write_file_atomically", "write_folder_atomically"]
+__all__ = ["write_csv_atomically", "write_file_atomically", "write_folder_atomically"]
 
 
 def write_folder_atomically(folder: str | Path, write: Callable[[Path], None]) -> Path:
@@ -83,3 +84,31 @@ def write_file_atomically(path: str | Path, write: Callable[[Path], None]) -> Pa
         if tmp.exists():
             tmp.unlink()
     return path
+
+
+def write_csv_atomically(path: str | Path, fieldnames: Sequence[str], rows: Iterable[Mapping]) -> Path:
+    """Write a header and ``rows`` (dicts) as a CSV file that replaces ``path`` only once it is complete.
+
+    Args:
+        path (str or Path): the file.
+        fieldnames (sequence of str): the columns, in order.
+        rows (iterable of dict): one dict per row.
+
+    Returns:
+        ``path`` as a Path.
+
+    Examples:
+        >>> import tempfile, pathlib
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "metrics.csv"
+        >>> print(write_csv_atomically(path, ["cycle", "loss"], [{"cycle": 1, "loss": 0.5}]).read_text(), end="")
+        cycle,loss
+        1,0.5
+    """
+
+    def write(tmp: Path) -> None:
+        with tmp.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(fieldnames))
+            writer.writeheader()
+            writer.writerows(rows)
+
+    return write_file_atomically(path, write)

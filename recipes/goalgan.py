@@ -34,7 +34,7 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 from tqdm import tqdm
 
-from dcg.checkpoint import write_file_atomically, write_folder_atomically
+from dcg.checkpoint import write_csv_atomically, write_file_atomically, write_folder_atomically
 from dcg.config import load_config
 from dcg.envs import LAYOUTS
 from dcg.evaluation import coverage
@@ -222,13 +222,7 @@ def main(argv: list[str]) -> dict:
                 states = random_env.rollout(cfg["pretrain_steps"])["next", "achieved_goal"].reshape(-1, goal_dim)
             proposer.pretrain(states, iterations=cfg["gan"]["pretrain_iterations"])
 
-    def write_rows(path: Path) -> None:
-        with path.open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=METRICS)
-            writer.writeheader()
-            writer.writerows(rows)
-
-    csv_path = write_file_atomically(out / "metrics.csv", write_rows)  # a resume keeps the checkpoint's rows
+    csv_path = write_csv_atomically(out / "metrics.csv", METRICS, rows)  # a resume keeps the checkpoint's rows
     wandb_logger = None
     if cfg["wandb"]:
         from torchrl.record.loggers import WandbLogger  # optional dependency: pip install 'dcg[wandb]'

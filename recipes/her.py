@@ -32,7 +32,7 @@ from torchrl.envs import TransformedEnv
 from torchrl.modules import MLP
 from tqdm import tqdm
 
-from dcg.checkpoint import write_file_atomically, write_folder_atomically
+from dcg.checkpoint import write_csv_atomically, write_file_atomically, write_folder_atomically
 from dcg.config import load_config
 from dcg.evaluation import coverage
 from dcg.modules import HERActor, HERCritic, HERExploration, RunningNormalizer, TargetDiscriminator
@@ -204,13 +204,7 @@ def main(argv: list[str]) -> dict:
                 states = random_env.rollout(horizon // 3)["next", "achieved_goal"].reshape(-1, goal_dim)
             discriminator.pretrain(states, targets, steps=cfg["discriminator"]["pretrain_steps"])
 
-    def write_rows(path: Path) -> None:
-        with path.open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=METRICS)
-            writer.writeheader()
-            writer.writerows(rows)
-
-    csv_path = write_file_atomically(out / "metrics.csv", write_rows)  # a resume keeps the checkpoint's rows
+    csv_path = write_csv_atomically(out / "metrics.csv", METRICS, rows)  # a resume keeps the checkpoint's rows
     wandb_logger = None
     if cfg["wandb"]:
         from torchrl.record.loggers import WandbLogger  # optional dependency: pip install 'dcg[wandb]'
