@@ -24,7 +24,10 @@ thesis's 5 substeps, with uniform random actions in ``[-1, 1]^20``, on one CPU t
 * ``SerialEnv(k) x GymEnv Collector``: the path dcg had before, ``SerialEnv(k, TransformedEnv(GymEnv(id),
   DoubleToFloat()))`` with ``ResetGoal`` on top, under the same collector (for reference; ``--no-gymenv`` skips it).
 
-Steps/s counts env steps (batch size times ``step`` calls) per second. For each task every env is built first (not
+Steps/s counts env steps (batch size times ``step`` calls) per second of this process's CPU time
+(``time.process_time``) for the peers that run in it, so that the other jobs of a shared machine do not stretch one
+peer's time more than another's, and of wall time for the ``ParallelEnv`` peers (whose work is in their worker
+processes; marked ``wall`` in the table). For each task every env is built first (not
 timed: workers started, sims constructed) and warmed up with one chunk (an episode, or a collector batch); then
 ``--repeats`` rounds time each of them for at least ``--min-time`` seconds in turn (every other round in reverse
 order), all of them staying alive in between (idle workers wait on their pipes), so that the measurements of a task
@@ -94,12 +97,17 @@ class RandomPolicy(TensorDictModuleBase):
 Runner = tuple[Callable[[], int], Callable[[], None]]  # (run one chunk -> env steps taken, close)
 
 
-def _timed(run_chunk: Callable[[], int], min_time: float) -> float:
+def _clock(name: str) -> Callable[[], float]:
+    """CPU time of this process for the peers that run in it; wall time for those with worker processes."""
+    return time.perf_counter if "ParallelEnv" in name else time.process_time
+
+
+def _timed(run_chunk: Callable[[], int], min_time: float, clock: Callable[[], float]) -> float:
     """Steps/s of ``run_chunk`` (which returns the env steps it took), repeated for at least ``min_time`` seconds."""
-    steps, start = 0, time.perf_counter()
+    steps, start = 0, clock()
     while True:
         steps += run_chunk()
-        elapsed = time.perf_counter() - start
+        elapsed = clock() - start
         if elapsed >= min_time:
             return steps / elapsed
 
@@ -190,7 +198,7 @@ def measure(setups: dict[str, Callable[[], Runner]], repeats: int, min_time: flo
         samples: dict[str, list[float]] = {name: [] for name in setups}
         for r in range(repeats):
             for name in list(runners)[:: -1 if r % 2 else 1]:
-                samples[name].append(_timed(runners[name][0], min_time))
+                samples[name].append(_timed(runners[name][0], min_time, _clock(name)))
                 logger.info("round %d/%d %-72s %9.0f steps/s", r + 1, repeats, name, samples[name][-1])
         return samples
     finally:
@@ -253,9 +261,11 @@ def main(argv: list[str] | None = None) -> None:
     results = {name: float(np.median(values)) for name, values in samples.items()}
 
     rule = "-" * 118
-    print(f"\n{rule}\n{'measurement':<72} {'steps/s (median of ' + str(repeats) + ')':>22} {'min .. max':>21}\n{rule}")
+    head = f"{'measurement':<67} {'time':>4} {'steps/s (median of ' + str(repeats) + ')':>22} {'min .. max':>21}"
+    print(f"\n{rule}\n{head}\n{rule}")
     for name, value in results.items():
-        print(f"{name:<72} {value:>22,.0f} {min(samples[name]):>9,.0f} .. {max(samples[name]):>8,.0f}")
+        clock = "wall" if _clock(name) is time.perf_counter else "cpu"
+        print(f"{name:<67} {clock:>4} {value:>22,.0f} {min(samples[name]):>9,.0f} .. {max(samples[name]):>8,.0f}")
     print(f"{rule}\n")
 
     verdicts = []
