@@ -95,6 +95,7 @@ class HindsightSampler(Sampler):
         batches_ahead (int): how many batches' rows and goals one draw prepares (default ``20``): the per-sample
             Python overhead is shared by that many samples. The prepared batches are dropped, unused, at the next
             write through the buffer, so every sample reflects the data written before it; ``1`` draws per sample.
+            A change of ``strategy`` or ``relabel_ratio`` applies from the next draw.
 
     Examples:
         >>> import torch
@@ -420,9 +421,10 @@ class HindsightSampler(Sampler):
         """The hindsight reward and success of the last sample's rows, for the goals :meth:`take_relabelling` gave.
 
         ``reward_and_success(achieved, goals) -> (reward, success)`` is called once for all the batches drawn
-        together (see ``batches_ahead``), on the sampled rows' ``achieved_goal_key`` and their hindsight goals (the
-        rows' own goals where not relabelled), and the slice of this sample is returned. Call it after
-        :meth:`take_relabelling`, with the same function for every sample.
+        together (see ``batches_ahead``), on the sampled rows' ``achieved_goal_key`` and their hindsight goals, and
+        the slice of this sample is returned. (Rows that are not relabelled get their own achieved goal as the
+        "goal" there; the transform keeps their stored reward.) Call it after :meth:`take_relabelling`, with the same
+        function for every sample.
         """
         block, rows = self._local.block
         with self._ahead_lock:
