@@ -187,8 +187,11 @@ def plot_curves(
     xlabel: str = "env steps",
     ylabel: str = "coverage",
     title: str | None = None,
+    ylim: tuple[float, float] | None = (0.0, 1.0),
 ) -> Axes:
     """Mean and 95% confidence band per method: ``curves[name] = (x [T], y [seeds, T])``.
+
+    ``ylim`` bounds the axis and the bands (default ``[0, 1]``, for coverages); ``None`` leaves both free.
 
     Examples:
         >>> import torch
@@ -203,10 +206,15 @@ def plot_curves(
         mean, half = mean_ci(y)
         line = ax.plot(x, mean, label=f"{name} (n={len(y)})")[0]
         if len(y) > 1:
-            ax.fill_between(x, (mean - half).clamp(0, 1), (mean + half).clamp(0, 1), color=line.get_color(), alpha=0.2)
+            low, high = mean - half, mean + half
+            if ylim is not None:
+                low, high = low.clamp(*ylim), high.clamp(*ylim)
+            ax.fill_between(x, low, high, color=line.get_color(), alpha=0.2)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
-    ax.set_ylim(-0.02, 1.02)
+    if ylim is not None:
+        pad = 0.02 * (ylim[1] - ylim[0])
+        ax.set_ylim(ylim[0] - pad, ylim[1] + pad)
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     if title:

@@ -10,14 +10,14 @@ from __future__ import annotations
 import csv
 import re
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import torch
 
 from dcg.plotting import mean_ci, steps_to_threshold
 
-__all__ = ["Runs", "complete_runs", "coverage_table", "curves", "load_runs"]
+__all__ = ["Runs", "complete_runs", "coverage_table", "curriculum_distance", "curves", "load_runs"]
 
 Runs = dict[str, list[dict[str, torch.Tensor]]]
 """``runs[method]``: one dict per seed, column name -> float tensor over the run's evaluations."""
@@ -144,3 +144,45 @@ def coverage_table(
         + (f"at {at}" if last == 1 else f"each seed's mean over its last {last} evaluations, up to {at}")
         + ", mean ± 95% CI over all seeds.\n"
     )
+
+
+def curriculum_distance(
+    initial_goals: Sequence[torch.Tensor],
+    targets: torch.Tensor,
+    distance: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
+) -> torch.Tensor:
+    """How far a curriculum's goals are from the target set, per cycle: ``[cycles]``, NaN for a cycle without one.
+
+    For each cycle, the median over its initial goals of the distance to the nearest target. Goals that *are* targets
+    (Directed HER mixes training targets in with probability eps; HER Targets uses only them) are left out, so the
+    curve follows the goals the curriculum chose among achieved ones.
+
+    Args:
+        initial_goals (sequence of Tensor): one ``[n, goal_dim]`` tensor per cycle (a run's ``initial_goals.pt``).
+        targets (Tensor): ``[m, goal_dim]``, the training targets.
+        distance (callable, optional): ``distance(a [..., d], b [..., d]) -> [...]`` (broadcasting); default the
+            Euclidean distance. Exact equality to a target is always tested in Euclidean distance.
+
+    Examples:
+        >>> import torch
+        >>> targets = torch.tensor([[1.0, 0.0]])
+        >>> cycles = [torch.tensor([[0.0, 0.0], [1.0, 0.0]]), torch.tensor([[0.5, 0.0]]), targets]
+        >>> curriculum_distance(cycles, targets)
+        tensor([1.0000, 0.5000,    nan])
+    """
+    if targets.ndim != 2 or len(targets) == 0:
+        raise ValueError(f"targets must be a non-empty [m, goal_dim] tensor, got shape {tuple(targets.shape)}.")
+    out = torch.full((len(initial_goals),), float("nan"))
+    for c, goals in enumerate(initial_goals):
+        goals = goals.reshape(-1, targets.shape[-1]).to(targets.dtype)
+        # exact, not cdist (its matmul path is off by ~1e-3 and would miss targets mixed in)
+        is_target = ((goals[:, None] - targets[None]) == 0).all(-1).any(-1)
+        goals = goals[~is_target]
+        if len(goals):
+            d = (
+                (goals[:, None] - targets[None]).norm(dim=-1)
+                if distance is None
+                else distance(goals[:, None], targets[None])
+            )
+            out[c] = d.min(-1).values.median()
+    return out

@@ -7,7 +7,10 @@ longest are left out); writes ``<out>/<name>_coverage.png`` (whole-space, where 
 and 95% confidence interval over seeds) and ``<out>/<name>_table.md`` (env steps to 50% and 90% target coverage),
 ``<name>`` being the env's last path part (``HandReachThumbsUp-v0`` for ``dcg/HandReachThumbsUp-v0``), and prints
 the table. For the grids also ``<out>/<env>_initial_goals.png``, the initial goals of one Directed HER run over time
-(for hand runs: ``python -m dcg.envs.hand_render --run <run dir>``).
+(for hand runs: ``python -m dcg.envs.hand_render --run <run dir>``); for the Shadow Hand ids
+``<out>/<name>_curriculum.png``, how far each method's initial goals are from the training targets over the cycles
+(mean and 95% CI over seeds of the per-cycle median distance to the nearest target; targets mixed in left out).
+``last=K`` reports the final coverages as each seed's mean over its last K evaluations.
 """
 
 import sys
@@ -17,10 +20,38 @@ import torch
 from matplotlib.figure import Figure
 
 from dcg.envs import LAYOUTS
+from dcg.envs.gym import HAND_ENV_IDS
+from dcg.envs.hand_targets import load_hand_targets
 from dcg.plotting import plot_curves, plot_goal_snapshots
-from dcg.runs import complete_runs, coverage_table, curves, load_runs
+from dcg.runs import complete_runs, coverage_table, curriculum_distance, curves, load_runs
 
 ORDER = ("directed", "directed_prio", "targets", "uniform", "l2")
+
+
+def curriculum_curves(root: Path, env: str, methods: list[str]) -> tuple[dict, str]:
+    """Per method, each seed's :func:`dcg.runs.curriculum_distance` to the shipped training targets, per cycle.
+
+    Only runs as long as the method's longest are kept (runs still going are left out). The cube's distance is the
+    rotation angle (its goals' quaternions), the thumbs-up's the Euclidean distance of the 15 fingertip coordinates
+    (what each env compares with its threshold).
+    """
+    targets, distance, label = load_hand_targets(env)["train"], None, "distance to the nearest training target"
+    if "Block" in env:
+        from dcg.envs.hand import rotation_distance  # the robotics extra, which hand runs need anyway
+
+        def distance(a, b):
+            return torch.from_numpy(rotation_distance(a[..., 3:].numpy(), b[..., 3:].numpy())).float()
+
+        label = "rotation to the nearest training target (rad)"
+    out = {}
+    for method in methods:
+        seeds = [torch.load(f) for f in sorted(root.glob(f"{env}_{method}_s*/initial_goals.pt"))]
+        n = max((len(goals) for goals in seeds), default=0)
+        rows = [curriculum_distance(goals, targets, distance) for goals in seeds if len(goals) == n]
+        rows = [r for r in rows if not r.isnan().all()]  # HER Targets: every goal is a target
+        if rows:
+            out[method] = (torch.arange(1, n + 1, dtype=torch.float32), torch.stack(rows))
+    return out, label
 
 
 def main(argv: list[str]) -> None:
@@ -48,6 +79,14 @@ def main(argv: list[str]) -> None:
     table = coverage_table(runs, last=int(args.get("last", "1")))
     (out / f"{name}_table.md").write_text(table)
     print(table)
+
+    if env in HAND_ENV_IDS:  # how far the goals each curriculum chose are from the targets, cycle by cycle
+        lines, label = curriculum_curves(root, env, list(runs))
+        if lines:
+            fig = Figure(figsize=(5, 4))
+            plot_curves(lines, fig.subplots(), xlabel="cycle", ylabel=label, title=f"{env}: initial goals", ylim=None)
+            fig.tight_layout()
+            fig.savefig(out / f"{name}_curriculum.png", dpi=120)
 
     goals_file = next(iter(sorted(root.glob(f"{env}_directed_s*/initial_goals.pt"))), None)
     if goals_file is not None and env in LAYOUTS:  # hand runs: python -m dcg.envs.hand_render --run <dir>

@@ -1,0 +1,43 @@
+"""recipes/plot_her.py on Shadow Hand runs: the coverage table over the last evaluations and the curriculum plot."""
+
+import torch
+
+from dcg.envs.hand_targets import load_hand_targets
+from dcg.runs import curriculum_distance
+from tests.recipes.recipe_files import load
+
+ENV = "dcg/HandReachThumbsUp-v0"
+
+
+def fake_run(root, method, seed, goals):
+    out = root / f"{ENV}_{method}_s{seed}"
+    out.mkdir(parents=True)
+    rows = ["cycle,env_steps,coverage_space,coverage_target"]
+    rows += [f"{c + 1},{1250 * (c + 1)},,{0.1 * c}" for c in range(len(goals))]
+    (out / "metrics.csv").write_text("\n".join(rows) + "\n")
+    torch.save(goals, out / "initial_goals.pt")
+
+
+def test_hand_runs_give_a_table_and_a_curriculum_plot(tmp_path, capsys):
+    targets = load_hand_targets(ENV)["train"]
+    g = torch.Generator().manual_seed(0)
+    for seed in range(2):
+        # goals that walk towards the first target: the curriculum distance must fall
+        start = targets[0] + 0.5
+        fake_run(
+            tmp_path,
+            "l2",
+            seed,
+            [
+                targets[0] + (start - targets[0]) * (1 - c / 4) + 0.01 * torch.randn(25, 15, generator=g)
+                for c in range(5)
+            ],
+        )
+        fake_run(tmp_path, "targets", seed, [targets[:25].clone() for _ in range(5)])  # only targets: no curve
+    load("plot_her").main([f"root={tmp_path}", f"env={ENV}", f"out={tmp_path / 'docs'}", "last=2"])
+    printed = capsys.readouterr().out
+    assert "target coverage, mean of the last 2 evaluations" in printed
+    assert "| l2 | 2 |" in printed and "| 0.35 ± 0.00 | n/a |" in printed  # (0.3 + 0.4) / 2 for both seeds
+    assert (tmp_path / "docs" / "HandReachThumbsUp-v0_curriculum.png").stat().st_size > 10_000
+    d = curriculum_distance(torch.load(tmp_path / f"{ENV}_l2_s0" / "initial_goals.pt"), targets)
+    assert d[0] > 1.0 and d[-1] < 0.1 and bool((d[1:] < d[:-1]).all())
