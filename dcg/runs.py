@@ -175,14 +175,10 @@ def curriculum_distance(
     out = torch.full((len(initial_goals),), float("nan"))
     for c, goals in enumerate(initial_goals):
         goals = goals.reshape(-1, targets.shape[-1]).to(targets.dtype)
-        # exact, not cdist (its matmul path is off by ~1e-3 and would miss targets mixed in)
-        is_target = ((goals[:, None] - targets[None]) == 0).all(-1).any(-1)
-        goals = goals[~is_target]
-        if len(goals):
-            d = (
-                (goals[:, None] - targets[None]).norm(dim=-1)
-                if distance is None
-                else distance(goals[:, None], targets[None])
-            )
+        # exact differences, not cdist (its matmul path is off by ~1e-3 and would miss targets mixed in)
+        diff = goals[:, None] - targets[None]
+        keep = ~(diff == 0).all(-1).any(-1)
+        if keep.any():
+            d = diff[keep].norm(dim=-1) if distance is None else distance(goals[keep][:, None], targets[None])
             out[c] = d.min(-1).values.median()
     return out

@@ -1,4 +1,4 @@
-"""A ``LazyTensorStorage`` that gathers sampled rows with ``index_select``, two to three times faster on CPU."""
+"""A ``LazyTensorStorage`` that gathers sampled rows with ``index_select``, 1.7x to 2.4x faster on CPU."""
 
 from __future__ import annotations
 
@@ -48,13 +48,13 @@ class IndexSelectStorage(LazyTensorStorage):
 
     def __init__(self, max_size: int, **kwargs: Any) -> None:
         super().__init__(max_size, **kwargs)
-        self._tensor_only: tuple[int, bool] | None = None  # (id of the storage TensorDict, all entries tensors)
+        self._tensor_only: tuple[TensorDictBase, bool] | None = None  # (the storage TensorDict, all entries tensors)
 
     def _all_tensors(self, storage: TensorDictBase) -> bool:
         cached = self._tensor_only
-        if cached is None or cached[0] != id(storage):
+        if cached is None or cached[0] is not storage:  # the object, not its id: an id can be reused after loads()
             ok = all(isinstance(v, torch.Tensor) and not is_tensor_collection(v) for v in storage.values(True, True))
-            cached = self._tensor_only = (id(storage), ok)
+            cached = self._tensor_only = (storage, ok)
         return cached[1]
 
     def get(self, index: Any) -> Any:
