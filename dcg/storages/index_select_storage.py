@@ -1,7 +1,8 @@
-"""A ``LazyTensorStorage`` that gathers sampled rows with ``index_select``, 1.7x to 2.4x faster on CPU."""
+"""A ``LazyTensorStorage`` that gathers sampled rows fast on CPU: rows packed together, read with ``index_select``."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import torch
@@ -12,21 +13,32 @@ __all__ = ["IndexSelectStorage"]
 
 
 class IndexSelectStorage(LazyTensorStorage):
-    """:class:`torchrl.data.LazyTensorStorage` whose :meth:`get` reads a batch of rows with ``Tensor.index_select``.
+    """:class:`torchrl.data.LazyTensorStorage` that packs each row's entries together and reads rows with ``index_select``.
 
-    ``LazyTensorStorage.get(index)`` indexes its TensorDict, ``tensor[index]`` per entry: on CPU, advanced
-    indexing with a long tensor is several times slower than ``index_select`` for rows of more than a few values (a
-    256-row gather from a 1M-row ``[N, 63]`` tensor: about 88 against 19 us), and a replay buffer's sample is mostly
-    that gather. This storage takes the fast path for what samplers hand it, a 1-D long tensor of rows within the
-    stored length, when every entry is a tensor; any other index (slices, negative or out-of-range rows, masks) or
-    non-tensor content goes through ``LazyTensorStorage.get`` unchanged, with its errors. The result is the same
-    TensorDict, freshly allocated. Everything else (writing, ``dumps`` / ``loads``, ``state_dict``) is
-    ``LazyTensorStorage``'s.
+    A replay buffer's sample is mostly a gather of a few hundred random rows from a large storage, and on CPU two
+    things make ``LazyTensorStorage``'s gather slow:
+
+    * ``LazyTensorStorage.get(index)`` indexes its TensorDict, ``tensor[index]`` per entry, and advanced indexing
+      with a long tensor is several times slower than ``index_select`` for rows of more than a few values (a
+      256-row gather from a 1M-row ``[N, 63]`` tensor: about 88 against 19 us). This storage takes the
+      ``index_select`` path for what samplers hand it, a 1-D long tensor of rows within the stored length, when every
+      entry is a tensor; any other index (slices, negative or out-of-range rows, masks) or non-tensor content goes
+      through ``LazyTensorStorage.get`` unchanged, with its errors.
+    * ``LazyTensorStorage`` allocates one tensor per entry, so a row of ``observation``, ``action``,
+      ``("next", "observation")``, ... lies in as many places in memory, and each is a cache miss in a storage far
+      larger than the cache. With ``packed=True`` (the default) the entries of one dtype are column blocks of one
+      ``[*batch, features]`` tensor, so a row's floats are contiguous and a sampled row is fetched from memory once
+      (a 256-row gather of a HandReach transition from 1M rows: about 110 against 40 us). The entries are views
+      of those tensors: writing, ``state_dict`` / ``load_state_dict`` and ``dumps`` / ``loads`` are
+      ``LazyTensorStorage``'s, and a storage filled from a state dict or a dump is packed again.
+
+    The result of :meth:`get` is the same TensorDict as ``LazyTensorStorage``'s, freshly allocated and contiguous.
 
     Args:
         max_size (int): the capacity, as for ``LazyTensorStorage``.
 
     Keyword Args:
+        packed (bool): lay the entries of one dtype out row by row in one tensor (see above). Defaults to ``True``.
         **kwargs: passed to ``LazyTensorStorage`` (``device``, ``ndim``, ...).
 
     Examples:
@@ -40,14 +52,19 @@ class IndexSelectStorage(LazyTensorStorage):
         >>> rows = torch.tensor([5, 0, 99, 5])
         >>> bool((fast.get(rows) == plain.get(rows)).all())
         True
+        >>> fast._storage["obs"].stride()  # a column block of one [1000, 6] tensor
+        (6, 1)
         >>> buffer = TensorDictReplayBuffer(storage=IndexSelectStorage(1000), batch_size=8)
         >>> _ = buffer.extend(data)
         >>> buffer.sample()["next", "obs"].shape
         torch.Size([8, 3])
     """
 
-    def __init__(self, max_size: int, **kwargs: Any) -> None:
+    def __init__(self, max_size: int, *, packed: bool = True, **kwargs: Any) -> None:
+        if not isinstance(packed, bool):
+            raise TypeError(f"packed must be a bool, got {packed!r}")
         super().__init__(max_size, **kwargs)
+        self.packed = packed
         self._tensor_only: tuple[TensorDictBase, bool] | None = None  # (the storage TensorDict, all entries tensors)
 
     def _all_tensors(self, storage: TensorDictBase) -> bool:
@@ -56,6 +73,46 @@ class IndexSelectStorage(LazyTensorStorage):
             ok = all(isinstance(v, torch.Tensor) and not is_tensor_collection(v) for v in storage.values(True, True))
             cached = self._tensor_only = (storage, ok)
         return cached[1]
+
+    def _pack(self, copy: bool) -> None:
+        """Replace the storage's entries by column blocks of one tensor per dtype (copying their content if ``copy``)."""
+        storage = self._storage
+        if not (self.packed and is_tensor_collection(storage) and self._all_tensors(storage)):
+            return
+        batch = storage.batch_size
+        leaves = list(storage.items(True, True))
+        widths: dict[tuple[torch.dtype, torch.device], int] = {}
+        for _, t in leaves:
+            group = (t.dtype, t.device)
+            widths[group] = widths.get(group, 0) + math.prod(t.shape[len(batch) :])
+        blocks = {
+            (dtype, device): torch.empty(*batch, w, dtype=dtype, device=device) for (dtype, device), w in widths.items()
+        }
+        offsets = dict.fromkeys(widths, 0)
+        out = storage.empty(recurse=True)
+        for key, t in leaves:
+            group = (t.dtype, t.device)
+            start, features = offsets[group], t.shape[len(batch) :]
+            offsets[group] = start + math.prod(features)
+            view = (
+                blocks[group][..., start : offsets[group]].unflatten(-1, features)
+                if features
+                else blocks[group][..., start]
+            )
+            if copy:
+                view.copy_(t)
+            out.set(key, view)
+        self._storage = out
+
+    def _init_standard(self, data: Any) -> None:
+        super()._init_standard(data)
+        self._pack(copy=False)
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        was_initialized = self.initialized
+        super().load_state_dict(state_dict)
+        if not was_initialized:  # LazyTensorStorage cloned the state dict's entries: pack them
+            self._pack(copy=True)
 
     def get(self, index: Any) -> Any:
         storage = self._storage

@@ -110,3 +110,70 @@ def test_in_a_hindsight_buffer_with_a_round_trip(tmp_path):
     other.loads(tmp_path / "rb")
     rows = torch.arange(100)
     same(other.storage.get(rows), rb.storage.get(rows))
+
+
+def blocks(storage):
+    """The distinct memory blocks under a storage's entries, by dtype."""
+    out = {}
+    for t in storage._storage.values(True, True):
+        out.setdefault(t.dtype, set()).add(t.untyped_storage().data_ptr())
+    return out
+
+
+def test_entries_of_one_dtype_are_packed_row_by_row():
+    fast, plain = pair(50, 30)
+    assert all(len(ptrs) == 1 for ptrs in blocks(fast).values())
+    # float entries: observation 5, action 2, next obs 5, achieved goal 2, reward 1
+    assert fast._storage["observation"].stride() == (15, 1)
+    assert fast._storage["image"].shape == plain._storage["image"].shape == (50, 3, 4, 4)
+    rows = torch.arange(30)
+    same(fast.get(rows), plain.get(rows))
+    same(fast.get(rows), data(30))
+    assert all(t.is_contiguous() for t in fast.get(torch.tensor([3, 1])).values(True, True))
+
+
+def test_packed_false_keeps_lazy_tensor_storage_layout():
+    fast = IndexSelectStorage(50, packed=False)
+    fast.set(torch.arange(30), data(30))
+    assert len(blocks(fast)[torch.float32]) == 5
+    same(fast.get(torch.arange(30)), data(30))
+    with pytest.raises(TypeError, match="packed must be a bool"):
+        IndexSelectStorage(50, packed="yes")
+
+
+def test_writes_land_in_the_right_columns_across_wrap_around():
+    fast, plain = pair(50, 50)
+    newer = data(20, seed=1)
+    for s in (fast, plain):
+        s.set(torch.arange(40, 60) % 50, newer)
+    same(fast.get(torch.arange(50)), plain.get(torch.arange(50)))
+
+
+def test_state_dict_into_a_fresh_storage_is_packed_again():
+    fast, plain = pair(50, 30)
+    for target in (IndexSelectStorage(50), pair(50, 30)[0]):  # fresh, and already initialised (copied in place)
+        target.load_state_dict(fast.state_dict())
+        assert all(len(ptrs) == 1 for ptrs in blocks(target).values())
+        assert len(target) == 30
+        same(target.get(torch.arange(30)), plain.get(torch.arange(30)))
+
+
+def test_dumps_loads_into_a_fresh_storage_is_packed_again(tmp_path):
+    fast, plain = pair(50, 30)
+    fast.dumps(tmp_path / "s")
+    other = IndexSelectStorage(50)
+    other.loads(tmp_path / "s")
+    assert all(len(ptrs) == 1 for ptrs in blocks(other).values())
+    same(other.get(torch.arange(30)), plain.get(torch.arange(30)))
+
+
+def test_multi_dimensional_storage():
+    fast, plain = IndexSelectStorage(40, ndim=2), LazyTensorStorage(40, ndim=2)
+    d = data(20).reshape(2, 10)
+    for s in (fast, plain):
+        TensorDictReplayBuffer(storage=s, batch_size=4).extend(d)
+    assert fast._storage.batch_size == plain._storage.batch_size == (20, 2)  # [time, env]
+    assert all(len(ptrs) == 1 for ptrs in blocks(fast).values())
+    index = (torch.tensor([0, 1, 9]), torch.tensor([1, 0, 1]))
+    same(fast.get(index), plain.get(index))
+    same(fast.get(torch.tensor([9, 0])), plain.get(torch.tensor([9, 0])))
