@@ -32,6 +32,11 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, TensorSpec, Unbounded
 from torchrl.envs import EnvBase
 
+try:  # optional (dcg[robotics]): the batched reward of gymnasium-robotics' MuJoCo envs
+    from gymnasium_robotics.envs.robot_env import MujocoRobotEnv
+except ImportError:  # pragma: no cover - exercised only without the robotics extra
+    MujocoRobotEnv = None
+
 __all__ = ["GoalEnvBatch", "GOAL_KEYS"]
 
 logger = logging.getLogger(__name__)
@@ -59,6 +64,28 @@ def _as_numpy(tensor: torch.Tensor) -> np.ndarray:
         return tensor.numpy()
     except (RuntimeError, TypeError):  # requires grad, or not on the CPU
         return tensor.detach().cpu().numpy()
+
+
+def _batched_robot_envs(sims: Sequence[gymnasium.Env]) -> bool:
+    """Whether ``sims`` are unwrapped MuJoCo envs of gymnasium-robotics or dcg, of one class, with upstream's ``step``.
+
+    For those, :class:`GoalEnvBatch` runs ``step``'s simulation part per env and its reward, success, ``terminated``
+    and ``truncated`` once for the batch: their ``compute_reward`` and ``_is_success`` are vectorised (upstream's
+    and dcg's hand envs'; an env class from elsewhere, whose ``_is_success`` may not be, takes the per-env
+    ``step``), and ``compute_terminated`` / ``compute_truncated``, when not overridden, are upstream's ``False``.
+    """
+    if MujocoRobotEnv is None or not sims:
+        return False
+    cls = type(sims[0])
+    return (
+        all(type(sim) is cls and sim is sim.unwrapped for sim in sims)
+        and issubclass(cls, MujocoRobotEnv)
+        and cls.__module__.startswith(("gymnasium_robotics.", "dcg."))
+        and cls.step is MujocoRobotEnv.step
+        and cls.compute_terminated is MujocoRobotEnv.compute_terminated
+        and cls.compute_truncated is MujocoRobotEnv.compute_truncated
+        and all(getattr(sim, "render_mode", None) != "human" for sim in sims)
+    )
 
 
 def _box_spec(space: spaces.Space, k: int, name: str, device: torch.device) -> TensorSpec:
@@ -212,6 +239,7 @@ class GoalEnvBatch(EnvBase):
         action_space = sims[0].action_space
         self._action_dtype = np.dtype(action_space.dtype)
         self._make_specs(space, action_space)
+        self._batched_robot = _batched_robot_envs(sims)
         self._elapsed = np.zeros(k, dtype=np.int64)
         self._pending_seeds: list[int | None] = [None] * k
         self._last: dict[str, np.ndarray] | None = None  # the last observation and success of every sim
@@ -345,6 +373,26 @@ class GoalEnvBatch(EnvBase):
         if partial_steps is not None:
             return self._partial_step(tensordict, actions, partial_steps.reshape(self.num_envs).cpu().numpy())
         k = self.num_envs
+        if self._batched_robot:
+            source, rewards, successes, term, trunc = self._step_robot_envs(actions)
+        else:
+            source, rewards, successes, term, trunc = self._step_each(actions)
+        self._elapsed += 1
+        source["success"] = np.asarray(successes, dtype=bool).reshape(k, 1)
+        self._last, self._held = source, source["desired_goal"].copy()
+        source = dict(source)
+        term = np.asarray(term, dtype=bool).reshape(k, 1)
+        trunc = np.array(trunc, dtype=bool).reshape(k, 1)
+        if self.horizon is not None:
+            trunc[:, 0] |= self._elapsed >= self.horizon
+        source["reward"] = np.asarray(rewards, dtype=np.float32).reshape(k, 1)
+        source["done"] = term | trunc
+        source["terminated"] = term
+        source["truncated"] = trunc
+        return self._output(source)
+
+    def _step_each(self, actions: np.ndarray) -> tuple:
+        """Every simulation's own ``step``: stacked observations, rewards, successes, terminated, truncated."""
         observations, rewards, terminated, truncated, successes = [], [], [], [], []
         for sim, action in zip(self.sims, actions, strict=True):
             obs, reward, term, trunc, info = sim.step(action)
@@ -353,20 +401,39 @@ class GoalEnvBatch(EnvBase):
             terminated.append(term)
             truncated.append(trunc)
             successes.append(info.get("is_success", reward >= 0))
-        self._elapsed += 1
-        source = self._stack(observations)
-        source["success"] = np.array(successes, dtype=bool).reshape(k, 1)
-        self._last, self._held = source, source["desired_goal"].copy()
-        source = dict(source)
-        term = np.array(terminated, dtype=bool).reshape(k, 1)
-        trunc = np.array(truncated, dtype=bool).reshape(k, 1)
-        if self.horizon is not None:
-            trunc[:, 0] |= self._elapsed >= self.horizon
-        source["reward"] = np.array(rewards, dtype=np.float32).reshape(k, 1)
-        source["done"] = term | trunc
-        source["terminated"] = term
-        source["truncated"] = trunc
-        return self._output(source)
+        return self._stack(observations), rewards, successes, terminated, truncated
+
+    def _step_robot_envs(self, actions: np.ndarray) -> tuple:
+        """``MujocoRobotEnv.step`` with its reward and success computed once for the batch (same results).
+
+        Upstream's ``step`` per simulation: clip the action, ``_set_action``, ``_mujoco_step``, ``_step_callback``,
+        ``_get_obs``; then ``_is_success`` and ``compute_reward`` of the achieved goal against ``self.goal`` (which
+        the observation's ``desired_goal`` copies), here on the float64 ``[k, goal]`` stacks in one call each, which
+        saves about 10 us per env step on the Shadow Hand.
+        """
+        observations = []
+        for sim, action in zip(self.sims, actions, strict=True):
+            action = np.clip(action, sim.action_space.low, sim.action_space.high)
+            sim._set_action(action)
+            sim._mujoco_step(action)
+            sim._step_callback()
+            observations.append(sim._get_obs())
+        achieved = np.array([obs["achieved_goal"] for obs in observations])
+        desired = np.array([obs["desired_goal"] for obs in observations])
+        first = self.unwrapped_sims[0]
+        successes = np.asarray(first._is_success(achieved, desired))
+        rewards = np.asarray(first.compute_reward(achieved, desired, {"is_success": successes}))
+        k = self.num_envs
+        source = {
+            key: np.array([obs[key] for obs in observations], dtype=self._obs_dtypes[key])
+            for key in self._obs_keys
+            if key not in ("achieved_goal", "desired_goal")
+        }
+        source["achieved_goal"] = achieved.astype(self._obs_dtypes["achieved_goal"])
+        source["desired_goal"] = desired.astype(self._obs_dtypes["desired_goal"])
+        source = {key: source[key] for key in self._obs_keys}  # the observation space's order
+        # upstream's compute_terminated / compute_truncated: always False
+        return source, rewards, successes, np.zeros(k, dtype=bool), np.zeros(k, dtype=bool)
 
     def _partial_step(self, tensordict: TensorDictBase, actions: np.ndarray, active: np.ndarray) -> TensorDictBase:
         """Step the ``active`` sims only; the others repeat their observation and done flags, with reward 0.

@@ -118,6 +118,49 @@ def test_matches_gymnasium(env_id: str, steps: int) -> None:
                 assert np.array_equal(td["observation"][i].numpy(), obs["observation"].astype(np.float32))
 
 
+@pytest.mark.parametrize("env_id", [REACH, BLOCK])
+def test_batched_robot_step_matches_each_envs_own_step(env_id: str) -> None:
+    """The hand envs' batched reward / success path gives exactly what every sim's own ``step`` gives."""
+    pytest.importorskip("gymnasium_robotics")
+    k, seed = 4, 3
+    batched, each = GoalEnvBatch(env_id, k, seed=seed), GoalEnvBatch(env_id, k, seed=seed)
+    assert batched._batched_robot
+    each._batched_robot = False
+    tds = [batched.reset(), each.reset()]
+    # goals: two sims get their own start (reached by small actions at first: successes), two keep theirs
+    goals = tds[0]["desired_goal"].clone()
+    goals[:2] = tds[0]["achieved_goal"][:2]
+    actions = _actions(6, (k, 20), seed=1) * 0.05
+    successes = 0
+    for action in actions:
+        outs = []
+        for i, env in enumerate((batched, each)):
+            tds[i]["action"], tds[i]["desired_goal"] = action, goals
+            outs.append(env.step(tds[i])["next"])
+            tds[i] = outs[-1].clone()
+        assert set(outs[0].keys(True, True)) == set(outs[1].keys(True, True))
+        for key in outs[0].keys(True, True):
+            assert outs[0][key].dtype == outs[1][key].dtype, key
+            assert torch.equal(outs[0][key], outs[1][key]), key
+        successes += int(outs[0]["success"].sum())
+    assert successes > 0  # the comparison covered successful steps too
+
+
+def test_batched_robot_step_only_for_upstream_step() -> None:
+    pytest.importorskip("gymnasium_robotics")
+    from dcg.envs.hand import HandReachThumbsUpEnv
+
+    class OwnStep(HandReachThumbsUpEnv):
+        def step(self, action):
+            return super().step(action)
+
+    OwnStep.__module__ = HandReachThumbsUpEnv.__module__  # so that only its own step rules the batched path out
+    assert not GoalEnvBatch(OwnStep, 2)._batched_robot
+    assert GoalEnvBatch(HandReachThumbsUpEnv, 2)._batched_robot
+    assert not GoalEnvBatch(lambda: gymnasium.make(REACH), 2)._batched_robot  # wrapped: its wrappers must run
+    assert not GoalEnvBatch(GRID, 2)._batched_robot
+
+
 def test_seeding() -> None:
     def goals(seed: int) -> torch.Tensor:
         env = GoalEnvBatch(GRID, 3)
