@@ -67,9 +67,9 @@ def _as_numpy(tensor: torch.Tensor) -> np.ndarray:
 
 
 def _batched_robot_envs(sims: Sequence[gymnasium.Env]) -> bool:
-    """Whether ``sims`` are unwrapped MuJoCo envs of gymnasium-robotics or dcg, of one class, with upstream's ``step``.
+    """Whether ``sims`` are unwrapped gymnasium-robotics / dcg MuJoCo envs with upstream's ``step``, all alike.
 
-    For those, :class:`GoalEnvBatch` runs ``step``'s simulation part per env and its reward, success, ``terminated``
+    All alike: one class, one action space. For those, :class:`GoalEnvBatch` runs ``step``'s simulation part per env and its reward, success, ``terminated``
     and ``truncated`` once for the batch: their ``compute_reward`` and ``_is_success`` are vectorised (upstream's
     and dcg's hand envs'; an env class from elsewhere, whose ``_is_success`` may not be, takes the per-env
     ``step``), and ``compute_terminated`` / ``compute_truncated``, when not overridden, are upstream's ``False``.
@@ -78,7 +78,7 @@ def _batched_robot_envs(sims: Sequence[gymnasium.Env]) -> bool:
         return False
     cls = type(sims[0])
     return (
-        all(type(sim) is cls and sim is sim.unwrapped for sim in sims)
+        all(type(sim) is cls and sim is sim.unwrapped and sim.action_space == sims[0].action_space for sim in sims)
         and issubclass(cls, MujocoRobotEnv)
         and cls.__module__.startswith(("gymnasium_robotics.", "dcg."))
         and cls.step is MujocoRobotEnv.step
@@ -406,14 +406,14 @@ class GoalEnvBatch(EnvBase):
     def _step_robot_envs(self, actions: np.ndarray) -> tuple:
         """``MujocoRobotEnv.step`` with its reward and success computed once for the batch (same results).
 
-        Upstream's ``step`` per simulation: clip the action, ``_set_action``, ``_mujoco_step``, ``_step_callback``,
-        ``_get_obs``; then ``_is_success`` and ``compute_reward`` of the achieved goal against ``self.goal`` (which
-        the observation's ``desired_goal`` copies), here on the float64 ``[k, goal]`` stacks in one call each, which
-        saves about 10 us per env step on the Shadow Hand.
+        Upstream's ``step`` per simulation: clip the action (here all ``k`` at once), ``_set_action``,
+        ``_mujoco_step``, ``_step_callback``, ``_get_obs``; then ``_is_success`` and ``compute_reward`` of the achieved
+        goal against ``self.goal`` (which the observation's ``desired_goal`` copies), here on the float64
+        ``[k, goal]`` stacks in one call each, which saves about 10 us per env step on the Shadow Hand.
         """
         observations = []
-        for sim, action in zip(self.sims, actions, strict=True):
-            action = np.clip(action, sim.action_space.low, sim.action_space.high)
+        space = self.sims[0].action_space  # one class, one id: one action space
+        for sim, action in zip(self.sims, np.clip(actions, space.low, space.high), strict=True):
             sim._set_action(action)
             sim._mujoco_step(action)
             sim._step_callback()
