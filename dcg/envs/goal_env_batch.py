@@ -8,9 +8,10 @@ things differ from TorchRL's :class:`~torchrl.envs.GymEnv`:
   into numpy arrays (one ``torch.from_numpy`` per entry), so TorchRL's per-step cost (tensordict bookkeeping,
   transforms, collector) is paid once per batch of ``k`` env steps instead of once per env step. On this project's
   busy 2-core machine (``benchmarks/hand_throughput.py``, CPU time) ``GoalEnvBatch(id, 24)`` with ``ResetGoal``
-  under a ``Collector`` ran HandReachThumbsUp at about 5.4k steps/s against 7.2k for raw ``gymnasium.make`` (1.34x
-  slower; 1.23x with 48 envs; 1.21x through ``step_and_maybe_reset``) and HandBlockRotateX at 2.6k against 3.1k
-  (1.18x), where ``SerialEnv(24)`` of ``GymEnv`` ran 1.9k and 1.3k;
+  under a ``Collector`` ran HandReachThumbsUp at about 5.9k steps/s against 7.4k for raw ``gymnasium.make`` (1.25x
+  slower; 1.19x with 48 envs; 1.15x through ``step_and_maybe_reset``) and HandBlockRotateX at 2.8k against 3.0k
+  (1.06x), where ``SerialEnv(24)`` of ``GymEnv`` ran 1.8k and 1.2k. For gymnasium-robotics' and dcg's MuJoCo envs
+  the reward and success are computed once for the batch rather than once per env (see ``_step_robot_envs``);
 * the goal: ``desired_goal`` is declared in the *state spec* and read from the step input, and each simulation's
   ``unwrapped.goal`` is set from it before it steps (as gymnasium-robotics envs reward and render ``self.goal``). So a
   :class:`dcg.transforms.ResetGoal` on top of a :class:`GoalEnvBatch`, or of a ``ParallelEnv`` / ``SerialEnv`` of
