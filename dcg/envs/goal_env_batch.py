@@ -70,10 +70,11 @@ def _as_numpy(tensor: torch.Tensor) -> np.ndarray:
 def _batched_robot_envs(sims: Sequence[gymnasium.Env]) -> bool:
     """Whether ``sims`` are unwrapped gymnasium-robotics / dcg MuJoCo envs with upstream's ``step``, all alike.
 
-    All alike: one class, one action space. For those, :class:`GoalEnvBatch` runs ``step``'s simulation part per env and its reward, success, ``terminated``
-    and ``truncated`` once for the batch: their ``compute_reward`` and ``_is_success`` are vectorised (upstream's
-    and dcg's hand envs'; an env class from elsewhere, whose ``_is_success`` may not be, takes the per-env
-    ``step``), and ``compute_terminated`` / ``compute_truncated``, when not overridden, are upstream's ``False``.
+    All alike: one class, one action space. For those, :class:`GoalEnvBatch` runs ``step``'s simulation part per
+    env and its reward, success, ``terminated`` and ``truncated`` once for the batch: their ``compute_reward`` and
+    ``_is_success`` are vectorised (upstream's and dcg's hand envs'; an env class from elsewhere, whose
+    ``_is_success`` may not be, takes the per-env ``step``), and ``compute_terminated`` / ``compute_truncated``,
+    when not overridden, are upstream's ``False``.
     """
     if MujocoRobotEnv is None or not sims:
         return False

@@ -13,7 +13,7 @@ __all__ = ["IndexSelectStorage"]
 
 
 class IndexSelectStorage(LazyTensorStorage):
-    """:class:`torchrl.data.LazyTensorStorage` that packs each row's entries together and reads rows with ``index_select``.
+    """:class:`torchrl.data.LazyTensorStorage` that packs each row's entries together and reads them by ``index_select``.
 
     A replay buffer's sample is mostly a gather of a few hundred random rows from a large storage, and on CPU two
     things make ``LazyTensorStorage``'s gather slow:
@@ -75,7 +75,7 @@ class IndexSelectStorage(LazyTensorStorage):
         return cached[1]
 
     def _pack(self, copy: bool) -> None:
-        """Replace the storage's entries by column blocks of one tensor per dtype (copying their content if ``copy``)."""
+        """Replace the storage's entries by column blocks of one tensor per dtype (with their content if ``copy``)."""
         storage = self._storage
         if not (self.packed and is_tensor_collection(storage) and self._all_tensors(storage)):
             return
