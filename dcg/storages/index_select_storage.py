@@ -13,7 +13,7 @@ __all__ = ["IndexSelectStorage"]
 
 
 class IndexSelectStorage(LazyTensorStorage):
-    """:class:`torchrl.data.LazyTensorStorage` that packs each row's entries together and reads them by ``index_select``.
+    """:class:`torchrl.data.LazyTensorStorage` that packs the entries of a row together and gathers by ``index_select``.
 
     A replay buffer's sample is mostly a gather of a few hundred random rows from a large storage, and on CPU two
     things make ``LazyTensorStorage``'s gather slow:
