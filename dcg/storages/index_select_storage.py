@@ -38,7 +38,8 @@ class IndexSelectStorage(LazyTensorStorage):
         max_size (int): the capacity, as for ``LazyTensorStorage``.
 
     Keyword Args:
-        packed (bool): lay the entries of one dtype out row by row in one tensor (see above). Defaults to ``True``.
+        packed (bool): lay the entries of one dtype out row by row in one tensor (see above). Defaults to ``True``;
+            ignored with ``consolidated=True`` (tensordict's own layout, kept as ``LazyTensorStorage`` makes it).
         **kwargs: passed to ``LazyTensorStorage`` (``device``, ``ndim``, ...).
 
     Examples:
@@ -77,8 +78,8 @@ class IndexSelectStorage(LazyTensorStorage):
     def _pack(self, copy: bool) -> None:
         """Replace the storage's entries by column blocks of one tensor per dtype (with their content if ``copy``)."""
         storage = self._storage
-        if not (self.packed and is_tensor_collection(storage) and self._all_tensors(storage)):
-            return
+        if self.consolidated or not (self.packed and is_tensor_collection(storage) and self._all_tensors(storage)):
+            return  # consolidated=True asked for tensordict's own single-storage layout: keep it
         batch = storage.batch_size
         leaves = list(storage.items(True, True))
         widths: dict[tuple[torch.dtype, torch.device], int] = {}

@@ -177,3 +177,11 @@ def test_multi_dimensional_storage():
     index = (torch.tensor([0, 1, 9]), torch.tensor([1, 0, 1]))
     same(fast.get(index), plain.get(index))
     same(fast.get(torch.tensor([9, 0])), plain.get(torch.tensor([9, 0])))
+
+
+def test_consolidated_storage_keeps_its_layout():
+    fast, plain = IndexSelectStorage(50, consolidated=True), LazyTensorStorage(50, consolidated=True)
+    for s in (fast, plain):
+        s.set(torch.arange(30), data(30))
+    assert fast._storage.is_consolidated()
+    same(fast.get(torch.arange(30)), plain.get(torch.arange(30)))
