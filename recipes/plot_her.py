@@ -9,8 +9,10 @@ and 95% confidence interval over seeds) and ``<out>/<name>_table.md`` (env steps
 the table. For the grids also ``<out>/<env>_initial_goals.png``, the initial goals of one Directed HER run over time
 (for hand runs: ``python -m dcg.envs.hand_render --run <run dir>``); for the Shadow Hand ids
 ``<out>/<name>_curriculum.png``, how far each method's initial goals are from the training targets over the cycles
-(mean and 95% CI over seeds of the per-cycle median distance to the nearest target; targets mixed in left out).
-``last=K`` reports the final coverages as each seed's mean over its last K evaluations.
+(mean and 95% CI over seeds of the per-cycle median distance to the nearest target; targets mixed in left out), and
+``<out>/<name>_curriculum.md``, that distance at the first cycle and over the last K, with the training success
+(the episodes' own initial goals reached) over the last K. ``last=K`` reports the final coverages, distances and
+training success as each seed's mean over its last K evaluations (cycles).
 """
 
 import sys
@@ -22,16 +24,17 @@ from matplotlib.figure import Figure
 from dcg.envs import LAYOUTS
 from dcg.envs.gym import HAND_ENV_IDS
 from dcg.envs.hand_targets import load_hand_targets
-from dcg.plotting import plot_curves, plot_goal_snapshots
+from dcg.plotting import mean_ci, plot_curves, plot_goal_snapshots
 from dcg.runs import complete_runs, coverage_table, curriculum_distance, curves, load_runs
 
 ORDER = ("directed", "directed_prio", "targets", "uniform", "l2")
 
 
-def curriculum_curves(root: Path, env: str, methods: list[str]) -> tuple[dict, str]:
+def curriculum_curves(root: Path, env: str, cycles: dict[str, int]) -> tuple[dict, str]:
     """Per method, each seed's :func:`dcg.runs.curriculum_distance` to the shipped training targets, per cycle.
 
-    Only runs as long as the method's longest are kept (runs still going are left out). The cube's distance is the
+    ``cycles[method]``: how many cycles to read (those of the runs the coverage is read from); runs with fewer are
+    left out. The cube's distance is the
     rotation angle (its goals' quaternions), the thumbs-up's the Euclidean distance of the 15 fingertip coordinates
     (what each env compares with its threshold).
     """
@@ -44,14 +47,52 @@ def curriculum_curves(root: Path, env: str, methods: list[str]) -> tuple[dict, s
 
         label = "rotation to the nearest training target (rad)"
     out = {}
-    for method in methods:
+    for method, n in cycles.items():
         seeds = [torch.load(f) for f in sorted(root.glob(f"{env}_{method}_s*/initial_goals.pt"))]
-        n = max((len(goals) for goals in seeds), default=0)
-        rows = [curriculum_distance(goals, targets, distance) for goals in seeds if len(goals) == n]
+        rows = [curriculum_distance(goals[:n], targets, distance) for goals in seeds if len(goals) >= n]
         rows = [r for r in rows if not r.isnan().all()]  # HER Targets: every goal is a target
         if rows:
             out[method] = (torch.arange(1, n + 1, dtype=torch.float32), torch.stack(rows))
     return out, label
+
+
+def curriculum_table(lines: dict, success: dict, label: str, last: int) -> str:
+    """Markdown: per method, the curriculum distance at the first cycle and over the last ``last``; training success.
+
+    ``lines`` as :func:`curriculum_curves` returns them; ``success[method]``: the runs' ``train_success`` columns (the
+    episodes' own initial goals reached). Each seed's value (its distance at the first cycle with goals of its own,
+    its mean over the last ``last`` cycles), then mean ± 95% CI over the seeds.
+    """
+
+    def cell(values: torch.Tensor | None) -> str:
+        if values is None or values.isnan().all():
+            return "n/a"
+        mean, half = mean_ci(values)
+        return f"{mean:.2f}" if half.isnan() else f"{mean:.2f} ± {half:.2f}"
+
+    def first_defined(d: torch.Tensor) -> torch.Tensor:  # the first cycle with goals of the curriculum's own
+        return torch.stack([row[~row.isnan()][0] if (~row.isnan()).any() else row[0] for row in d])
+
+    header = [
+        "method",
+        "seeds",
+        f"{label}: first cycle",
+        f"last {last} cycles",
+        f"training success, last {last} cycles",
+    ]
+    out = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+    for method, seeds in success.items():
+        d = lines[method][1] if method in lines else None
+        cells = [
+            method,
+            str(len(seeds)),
+            cell(None if d is None else first_defined(d)),
+            cell(None if d is None else d[:, -last:].nanmean(1)),
+            cell(torch.stack([r["train_success"][-last:].mean() for r in seeds])),
+        ]
+        out.append("| " + " | ".join(cells) + " |")
+    note = "\n\nEach seed's value, then mean ± 95% CI over seeds; n/a: no initial goal of the method's own choosing.\n"
+    return "\n".join(out) + note
 
 
 def main(argv: list[str]) -> None:
@@ -59,7 +100,8 @@ def main(argv: list[str]) -> None:
     root, env = Path(args.get("root", "results/her")), args.get("env", "crossgrid")
     out = Path(args.get("out", "docs/results"))
     out.mkdir(parents=True, exist_ok=True)
-    runs = complete_runs(load_runs(root, env, max_steps=float(args.get("max_steps", "inf")), order=ORDER))
+    max_steps = float(args.get("max_steps", "inf"))
+    runs = complete_runs(load_runs(root, env, max_steps=max_steps, order=ORDER))
     if not runs:
         raise SystemExit(f"no runs found under {root} for env {env!r}")
 
@@ -81,12 +123,16 @@ def main(argv: list[str]) -> None:
     print(table)
 
     if env in HAND_ENV_IDS:  # how far the goals each curriculum chose are from the targets, cycle by cycle
-        lines, label = curriculum_curves(root, env, list(runs))
+        lines, label = curriculum_curves(root, env, {m: len(seeds[0]["env_steps"]) for m, seeds in runs.items()})
         if lines:
             fig = Figure(figsize=(5, 4))
             plot_curves(lines, fig.subplots(), xlabel="cycle", ylabel=label, title=f"{env}: initial goals", ylim=None)
             fig.tight_layout()
             fig.savefig(out / f"{name}_curriculum.png", dpi=120)
+        success = complete_runs(load_runs(root, env, ("env_steps", "train_success"), max_steps=max_steps, order=ORDER))
+        text = curriculum_table(lines, success, label, int(args.get("last", "1")))
+        (out / f"{name}_curriculum.md").write_text(text)
+        print(text)
 
     goals_file = next(iter(sorted(root.glob(f"{env}_directed_s*/initial_goals.pt"))), None)
     if goals_file is not None and env in LAYOUTS:  # hand runs: python -m dcg.envs.hand_render --run <dir>

@@ -12,8 +12,8 @@ ENV = "dcg/HandReachThumbsUp-v0"
 def fake_run(root, method, seed, goals):
     out = root / f"{ENV}_{method}_s{seed}"
     out.mkdir(parents=True)
-    rows = ["cycle,env_steps,coverage_space,coverage_target"]
-    rows += [f"{c + 1},{1250 * (c + 1)},,{0.1 * c}" for c in range(len(goals))]
+    rows = ["cycle,env_steps,coverage_space,coverage_target,train_success"]
+    rows += [f"{c + 1},{1250 * (c + 1)},,{0.1 * c},{0.2 * c}" for c in range(len(goals))]
     (out / "metrics.csv").write_text("\n".join(rows) + "\n")
     torch.save(goals, out / "initial_goals.pt")
 
@@ -41,3 +41,13 @@ def test_hand_runs_give_a_table_and_a_curriculum_plot(tmp_path, capsys):
     assert (tmp_path / "docs" / "HandReachThumbsUp-v0_curriculum.png").stat().st_size > 10_000
     d = curriculum_distance(torch.load(tmp_path / f"{ENV}_l2_s0" / "initial_goals.pt"), targets)
     assert d[0] > 1.0 and d[-1] < 0.1 and bool((d[1:] < d[:-1]).all())
+    # the curriculum table: l2's first-cycle and last-2-cycles distances, training success (0.6 + 0.8) / 2
+    table = (tmp_path / "docs" / "HandReachThumbsUp-v0_curriculum.md").read_text()
+    assert table in printed
+    rows = {line.split(" | ")[0].strip("| "): line.split(" | ") for line in table.splitlines()[2:4]}
+    assert rows["targets"][2:4] == ["n/a", "n/a"] and rows["targets"][4].startswith("0.70")
+    first, tail = (float(rows["l2"][i].split(" ")[0]) for i in (2, 3))
+    both = [curriculum_distance(torch.load(tmp_path / f"{ENV}_l2_s{s}" / "initial_goals.pt"), targets) for s in (0, 1)]
+    assert abs(first - sum(float(b[0]) for b in both) / 2) < 0.006
+    assert abs(tail - sum(float(b[-2:].mean()) for b in both) / 2) < 0.006
+    assert rows["l2"][4].startswith("0.70 ± 0.00")
