@@ -34,9 +34,8 @@ def curriculum_curves(root: Path, env: str, cycles: dict[str, int]) -> tuple[dic
     """Per method, each seed's :func:`dcg.runs.curriculum_distance` to the shipped training targets, per cycle.
 
     ``cycles[method]``: how many cycles to read (those of the runs the coverage is read from); runs with fewer are
-    left out. The cube's distance is the
-    rotation angle (its goals' quaternions), the thumbs-up's the Euclidean distance of the 15 fingertip coordinates
-    (what each env compares with its threshold).
+    left out. The cube's distance is the rotation angle (its goals' quaternions), the thumbs-up's the Euclidean
+    distance of the 15 fingertip coordinates (what each env compares with its threshold).
     """
     targets, distance, label = load_hand_targets(env)["train"], None, "distance to the nearest training target"
     if "Block" in env:
