@@ -12,10 +12,11 @@ that other jobs on a shared machine do not inflate one peer more than another:
 * ``dcg``: :class:`dcg.samplers.HindsightSampler` + :class:`dcg.transforms.HindsightRelabel` in a
   ``TensorDictReplayBuffer`` over a ``LazyTensorStorage`` (pre-filled through ``extend``, so its bookkeeping is the
   real one; the full buffer wraps at every write);
-* ``floor-gather`` and ``dcg-gather``: the same two on :class:`dcg.storages.IndexSelectStorage`, which gathers the
-  sampled rows with ``index_select`` (what ``recipes/her.py`` uses). The floor goal compares dcg with the floor on
-  the same storage (``LazyTensorStorage``: what relabelling adds); the throughput goals take dcg as the recipe runs
-  it (``dcg-gather``), and the script prints dcg on ``LazyTensorStorage`` against the peers too;
+* ``floor-gather`` and ``dcg-gather``: the same two on :class:`dcg.storages.IndexSelectStorage`, which packs each
+  row's entries together and gathers the sampled rows with ``index_select`` (what ``recipes/her.py`` uses). The
+  floor goal compares dcg with the floor on the same storage (``LazyTensorStorage``: what relabelling adds); the
+  throughput goals take dcg as the recipe runs it (``dcg-gather``), and the script prints dcg on
+  ``LazyTensorStorage`` against the peers too;
 * ``torchrl-her``: :class:`torchrl.data.HERReplayBuffer` with ``achieved_goal_key=("next", "achieved_goal")``
   (its default, the pre-action goal, is off by one step), given twice the capacity because it crashes at the first
   sample after a write into a full storage (REFERENCE.md section 3);
