@@ -55,12 +55,12 @@ def curriculum_curves(root: Path, env: str, cycles: dict[str, int]) -> tuple[dic
     return out, label
 
 
-def curriculum_table(lines: dict, success: dict, label: str, last: int) -> str:
+def curriculum_table(lines: dict, runs: dict, label: str, last: int) -> str:
     """Markdown: per method, the curriculum distance at the first cycle and over the last ``last``; training success.
 
-    ``lines`` as :func:`curriculum_curves` returns them; ``success[method]``: the runs' ``train_success`` columns (the
-    episodes' own initial goals reached). Each seed's value (its distance at the first cycle with goals of its own,
-    its mean over the last ``last`` cycles), then mean ± 95% CI over the seeds.
+    ``lines`` as :func:`curriculum_curves` returns them; ``runs[method]``: the runs, with their ``train_success``
+    columns (the episodes' own initial goals reached). Each seed's value (its distance at the first cycle with goals
+    of its own, its mean over the last ``last`` cycles), then mean ± 95% CI over the seeds.
     """
 
     def cell(values: torch.Tensor | None) -> str:
@@ -80,7 +80,7 @@ def curriculum_table(lines: dict, success: dict, label: str, last: int) -> str:
         f"training success, last {last} cycles",
     ]
     out = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
-    for method, seeds in success.items():
+    for method, seeds in runs.items():
         d = lines[method][1] if method in lines else None
         cells = [
             method,
@@ -99,8 +99,11 @@ def main(argv: list[str]) -> None:
     root, env = Path(args.get("root", "results/her")), args.get("env", "crossgrid")
     out = Path(args.get("out", "docs/results"))
     out.mkdir(parents=True, exist_ok=True)
-    max_steps = float(args.get("max_steps", "inf"))
-    runs = complete_runs(load_runs(root, env, max_steps=max_steps, order=ORDER))
+    last = int(args.get("last", "1"))
+    columns = ("env_steps", "coverage_space", "coverage_target")
+    if env in HAND_ENV_IDS:  # the curriculum table reports training success too
+        columns += ("train_success",)
+    runs = complete_runs(load_runs(root, env, columns, max_steps=float(args.get("max_steps", "inf")), order=ORDER))
     if not runs:
         raise SystemExit(f"no runs found under {root} for env {env!r}")
 
@@ -117,7 +120,7 @@ def main(argv: list[str]) -> None:
     fig.tight_layout()
     fig.savefig(out / f"{name}_coverage.png", dpi=120)
 
-    table = coverage_table(runs, last=int(args.get("last", "1")))
+    table = coverage_table(runs, last=last)
     (out / f"{name}_table.md").write_text(table)
     print(table)
 
@@ -128,8 +131,7 @@ def main(argv: list[str]) -> None:
             plot_curves(lines, fig.subplots(), xlabel="cycle", ylabel=label, title=f"{env}: initial goals", ylim=None)
             fig.tight_layout()
             fig.savefig(out / f"{name}_curriculum.png", dpi=120)
-        success = complete_runs(load_runs(root, env, ("env_steps", "train_success"), max_steps=max_steps, order=ORDER))
-        text = curriculum_table(lines, success, label, int(args.get("last", "1")))
+        text = curriculum_table(lines, runs, label, last)
         (out / f"{name}_curriculum.md").write_text(text)
         print(text)
 
