@@ -32,6 +32,9 @@ class Layout:
         start (tuple of float): the start point, default the origin.
         low (float): the lower bound of both coordinates, default ``-1``.
         high (float): the upper bound of both coordinates, default ``1``.
+        route (tuple of points): waypoints of a shortest route from the start into the target region, through the
+            corridors' centres (the last one inside the target); read by :func:`dcg.envs.scripted_steps_to_target`
+            to measure the layout's time frame. Default: empty.
 
     Examples:
         >>> import torch
@@ -49,6 +52,7 @@ class Layout:
     start: tuple[float, float] = (0.0, 0.0)
     low: float = -1.0
     high: float = 1.0
+    route: tuple[tuple[float, float], ...] = ()
     _walls: torch.Tensor = field(init=False, repr=False, compare=False)
     _solid: torch.Tensor = field(init=False, repr=False, compare=False)
 
@@ -185,24 +189,39 @@ CROSSGRID = Layout(
         (0.25, -1.0, 1.0, -0.25),
     ),
     target=(0.9, -0.25, 1.0, 0.25),
+    route=((0.95, 0.0),),
 )
 """The thesis's CrossGrid: a plus of arms 0.5 wide; target ``0.9 <= x <= 1, -0.25 <= y <= 0.25`` (eq. 4.1)."""
 
 MAZEGRID = Layout(
     name="mazegrid",
     walls=(
-        (0.3, -1.0, 0.4, 0.6),
-        (-0.4, -0.6, -0.3, 1.0),
+        (-1.0, 0.6, 1.0, 1.0),
+        (-1.0, 0.2, -0.2, 0.6),
+        (-0.6, -0.2, -0.2, 0.2),
+        (0.2, -1.0, 0.6, 0.2),
+        (-1.0, -1.0, 0.2, -0.6),
     ),
     target=(0.75, -1.0, 1.0, -0.75),
+    route=((0.0, 0.4), (0.8, 0.4), (0.875, -0.875)),
 )
-"""dcg's MazeGrid (the thesis does not give its walls): three vertical corridors, 0.6-0.7 wide.
+"""dcg's MazeGrid (the thesis does not give its walls): a corridor maze of 0.4-wide cells on a 5 x 5 grid.
 
-The agent starts at the origin in the middle corridor. The wall on its right leaves a gap only at the top
-(``y > 0.6``), so the target in the bottom right corner (``0.75 <= x <= 1, -1 <= y <= -0.75``, eq. 4.2) is reached
-by going up, over and down the right corridor: a U as in Held et al.'s maze. The extra vertical corridor is on the
-left, open only at the bottom (``y < -0.6``), a dead end that an undirected curriculum spends time in. The shortest
-path to the far corner of the target is about 2.4 long, within the 3.0 that 150 steps at the default top speed cover.
+Corridors and walls are one cell each, as in Held et al.'s maze, which the thesis's MazeGrid extends "by an
+additional vertical corridor" (rows from the top, ``#`` wall, ``S`` start at the origin, ``T`` target)::
+
+    # # # # #
+    # # . . .
+    . # S # .
+    . . . # .
+    # # # # T
+
+Three vertical corridors: the agent starts in the middle one. Its top end leads right, over the wall and down
+the right corridor to the target region ``0.75 <= x <= 1, -1 <= y <= -0.75`` (eq. 4.2), a U as in Held et al.'s
+maze; its bottom end leads left into the additional corridor, a dead end whose bottom is closer to the target (in
+L2) than any point of the way there. 11 of the 25 cells are free: 44 % of the box is feasible (CrossGrid: 43.75 %).
+A scripted near-optimal controller (:func:`dcg.envs.scripted_steps_to_target`) reaches the target in 100 of the
+150 steps (67 %) at MazeGrid's defaults, against 103 (69 %) on CrossGrid: the "similar time frame" of the thesis.
 """
 
 LAYOUTS: dict[str, Layout] = {layout.name: layout for layout in (CROSSGRID, MAZEGRID)}

@@ -134,8 +134,8 @@ def test_thin_wall_stops_a_very_fast_agent():
 @pytest.mark.parametrize(
     ("env_cls", "action", "stop"),
     [
-        (MazeGrid, [1.0, 0.0], (0.3, 0.0)),
-        (MazeGrid, [-1.0, 0.0], (-0.3, 0.0)),
+        (MazeGrid, [1.0, 0.0], (0.2, 0.0)),
+        (MazeGrid, [-1.0, 0.0], (-0.2, 0.0)),
         (CrossGrid, [1.0, 0.0], (1.0, 0.0)),
         (CrossGrid, [0.0, -1.0], (0.0, -1.0)),
     ],
@@ -157,10 +157,10 @@ def test_high_speed_step_stops_at_the_first_face(env_cls, action, stop):
         (CROSSGRID, (0.5, 0.0), (0.5, 1.5, 0.25, 0.25)),
         (CROSSGRID, (0.0, -0.7), (0.25, 0.25, 1.7, 0.3)),
         (CROSSGRID, (-0.95, 0.2), (1.95, 0.05, 0.05, 0.45)),
-        (MAZEGRID, (0.0, 0.0), (0.3, 0.3, 1.0, 1.0)),
-        (MAZEGRID, (0.7, -0.5), (0.3, 0.3, 1.5, 0.5)),
-        (MAZEGRID, (-0.8, 0.9), (0.4, 0.2, 0.1, 1.9)),
-        (MAZEGRID, (0.35, 0.7), (0.65, 0.65, 0.3, 0.1)),
+        (MAZEGRID, (0.0, 0.0), (0.2, 0.2, 0.6, 0.6)),
+        (MAZEGRID, (0.8, -0.5), (0.2, 0.2, 1.1, 0.5)),  # right corridor
+        (MAZEGRID, (-0.8, -0.4), (1.0, 0.2, 0.6, 0.2)),  # the additional corridor, looking along the connector
+        (MAZEGRID, (0.4, 0.4), (0.6, 0.6, 0.2, 0.2)),  # the connector over the right-hand wall
     ],
     ids=lambda v: v.name if isinstance(v, Layout) else str(v),
 )
@@ -175,7 +175,7 @@ def test_observation_sensors_hand_computed(layout, start, expected):
 def test_reset_observation_and_goals():
     env = MazeGrid(batch_size=256, seed=0)
     td = env.reset()
-    torch.testing.assert_close(td["observation"], torch.tensor([0.0, 0, 0, 0, 0.3, 0.3, 1, 1]).expand(256, 8))
+    torch.testing.assert_close(td["observation"], torch.tensor([0.0, 0, 0, 0, 0.2, 0.2, 0.6, 0.6]).expand(256, 8))
     assert torch.equal(td["achieved_goal"], torch.zeros(256, 2))
     goals = td["desired_goal"]
     assert bool(MAZEGRID.is_feasible(goals).all())
@@ -271,7 +271,7 @@ def test_partial_reset(mask_shape):
     mask = torch.tensor([True, False, False, True, False, True, False, False])
     out = env.reset(TensorDict({"_reset": mask.reshape(mask_shape)}, batch_size=[8]))
     # The reset envs are back at the start, at rest, with a new feasible goal.
-    torch.testing.assert_close(out["observation"][mask], torch.tensor([0.0, 0, 0, 0, 0.3, 0.3, 1, 1]).expand(3, 8))
+    torch.testing.assert_close(out["observation"][mask], torch.tensor([0.0, 0, 0, 0, 0.2, 0.2, 0.6, 0.6]).expand(3, 8))
     new_goal = out["desired_goal"][mask]
     assert bool((new_goal != old_goal[mask]).all(-1).all())
     assert bool(MAZEGRID.is_feasible(new_goal).all())
@@ -489,16 +489,16 @@ def test_sliding_along_a_wall_through_the_env():
     env.reset()
     xs, ys, vxs, vys = [], [], [], []
     for _ in range(150):
-        out = _step(env, [1.0, 1.0])
+        out = _step(env, [1.0, 0.5])
         x, y, vx, vy = out["observation"][0, :4].tolist()
         xs.append(x), ys.append(y), vxs.append(vx), vys.append(vy)
-    hit = next(i for i, vx in enumerate(vxs) if vx == 0.0)  # the first step stopped by the wall
-    over = next(i for i, y in enumerate(ys) if y > 0.6)
-    assert 10 < hit < over
-    for i in range(hit, over):  # pinned to the wall's face, velocity x zeroed, sliding up at full speed
-        assert xs[i] == pytest.approx(0.3, abs=1e-7) and vxs[i] == 0.0
-        assert vys[i] == pytest.approx(0.02) and ys[i] > ys[i - 1]
-    assert xs[-1] == pytest.approx(1.0) and ys[-1] == pytest.approx(1.0)  # over the wall and into the corner
+    hit = next(i for i, vx in enumerate(vxs) if vx == 0.0)  # the first step stopped by the right-hand wall
+    over = next(i for i, y in enumerate(ys) if y > 0.2)  # above the wall's top face
+    assert 5 < hit < over
+    for i in range(hit, over):  # pinned to the wall's face, velocity x zeroed, sliding up
+        assert xs[i] == pytest.approx(0.2, abs=1e-7) and vxs[i] == 0.0
+        assert ys[i] > ys[i - 1]
+    assert xs[-1] == pytest.approx(1.0) and ys[-1] == pytest.approx(0.6)  # along the connector into its corner
     assert vxs[-1] == 0.0 and vys[-1] == 0.0
 
 
@@ -541,8 +541,8 @@ MAZE_GOALS = torch.tensor([[0.875, -0.875], [1.0, -1.0], [0.95, -0.95], [0.76, -
 
 def test_mazegrid_target_reachable_within_the_horizon():
     env = MazeGrid(batch_size=len(MAZE_GOALS), seed=0)
-    # Up the middle corridor, over the gap at the top of the right-hand wall, down the right corridor.
-    first = _drive(env, MAZE_GOALS, waypoints=[(0.25, 0.7), (0.55, 0.7)])
+    # Up the middle corridor, right along the connector over the right-hand wall, down the right corridor.
+    first = _drive(env, MAZE_GOALS, waypoints=[(0.0, 0.4), (0.8, 0.4)])
     assert bool((first > 0).all()), first.tolist()
     assert first.max().item() <= 150
     assert first[0].item() <= 130  # the centre of the target (about 120 steps)

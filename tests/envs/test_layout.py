@@ -9,13 +9,16 @@ import torch
 
 from dcg.envs.layout import CROSSGRID, LAYOUTS, MAZEGRID, Layout, get_layout
 
+# Two thin walls that reach opposite bounds: the geometry cases below (sliding, bounds a wall touches) need them.
+THIN = Layout(name="thin", walls=((0.3, -1.0, 0.4, 0.6), (-0.4, -0.6, -0.3, 1.0)), target=(0.75, -1.0, 1.0, -0.75))
+
 
 def _id(value) -> str:
     return value.name if isinstance(value, Layout) else str(value)
 
 
 # (layout, point, expected distances to the nearest wall or bound in +x, -x, +y, -y), computed by hand from the
-# wall coordinates. CrossGrid walls: the four corner squares [+-0.25, +-1]^2; MazeGrid walls:
+# wall coordinates. CrossGrid walls: the four corner squares [+-0.25, +-1]^2; THIN's walls:
 # (0.3, -1, 0.4, 0.6) and (-0.4, -0.6, -0.3, 1).
 SENSOR_CASES = [
     (CROSSGRID, (0.0, 0.0), (1.0, 1.0, 1.0, 1.0)),
@@ -25,15 +28,15 @@ SENSOR_CASES = [
     (CROSSGRID, (0.9, 0.1), (0.1, 1.9, 0.15, 0.35)),
     (CROSSGRID, (0.25, 0.5), (0.0, 0.5, 0.5, 1.5)),  # on the left face of the top-right wall
     (CROSSGRID, (1.0, 0.25), (0.0, 2.0, 0.0, 0.5)),  # corner of the right arm
-    (MAZEGRID, (0.0, 0.0), (0.3, 0.3, 1.0, 1.0)),
-    (MAZEGRID, (0.7, 0.0), (0.3, 0.3, 1.0, 1.0)),
-    (MAZEGRID, (0.35, 0.8), (0.65, 0.65, 0.2, 0.2)),  # over the right wall, under the top bound
-    (MAZEGRID, (-0.7, 0.5), (0.3, 0.3, 0.5, 1.5)),
-    (MAZEGRID, (-0.35, -0.8), (0.65, 0.65, 0.2, 0.2)),  # under the left wall
-    (MAZEGRID, (0.0, 0.7), (1.0, 0.3, 0.3, 1.7)),  # the right wall ends at 0.6, the left one goes on
-    (MAZEGRID, (0.9, -0.9), (0.1, 0.5, 1.9, 0.1)),  # in the target
-    (MAZEGRID, (0.0, -1.0), (0.3, 1.0, 2.0, 0.0)),  # the right wall reaches the bottom bound
-    (MAZEGRID, (0.0, 1.0), (1.0, 0.3, 0.0, 2.0)),  # the left wall reaches the top bound
+    (THIN, (0.0, 0.0), (0.3, 0.3, 1.0, 1.0)),
+    (THIN, (0.7, 0.0), (0.3, 0.3, 1.0, 1.0)),
+    (THIN, (0.35, 0.8), (0.65, 0.65, 0.2, 0.2)),  # over the right wall, under the top bound
+    (THIN, (-0.7, 0.5), (0.3, 0.3, 0.5, 1.5)),
+    (THIN, (-0.35, -0.8), (0.65, 0.65, 0.2, 0.2)),  # under the left wall
+    (THIN, (0.0, 0.7), (1.0, 0.3, 0.3, 1.7)),  # the right wall ends at 0.6, the left one goes on
+    (THIN, (0.9, -0.9), (0.1, 0.5, 1.9, 0.1)),  # in the target
+    (THIN, (0.0, -1.0), (0.3, 1.0, 2.0, 0.0)),  # the right wall reaches the bottom bound
+    (THIN, (0.0, 1.0), (1.0, 0.3, 0.0, 2.0)),  # the left wall reaches the top bound
 ]
 
 
@@ -69,11 +72,11 @@ def test_is_feasible():
     )
     assert CROSSGRID.is_feasible(pts).tolist() == [True, False, True, True, True, False, False, True]
     maze = torch.tensor([[0.35, 0.0], [0.35, 0.6], [0.35, 0.61], [-0.35, -0.61], [-0.35, -0.59], [0.3, 0.0]])
-    assert MAZEGRID.is_feasible(maze).tolist() == [False, True, True, True, False, True]
+    assert THIN.is_feasible(maze).tolist() == [False, True, True, True, False, True]
     # A bound that a wall touches is not a zero-width corridor through the wall.
     on_bounds = torch.tensor([[1.0, 0.5], [0.5, 1.0], [-1.0, -0.5], [1.0, 0.25], [0.25, 1.0], [1.0, -0.25]])
     assert CROSSGRID.is_feasible(on_bounds).tolist() == [False, False, False, True, True, True]
-    assert MAZEGRID.is_feasible(torch.tensor([[0.35, -1.0], [-0.35, 1.0], [0.3, -1.0]])).tolist() == [
+    assert THIN.is_feasible(torch.tensor([[0.35, -1.0], [-0.35, 1.0], [0.3, -1.0]])).tolist() == [
         False,
         False,
         True,
@@ -84,7 +87,7 @@ def test_is_feasible():
 
 
 def test_walls_tensor():
-    w = MAZEGRID.walls_tensor()
+    w = THIN.walls_tensor()
     assert w.shape == (2, 4)
     torch.testing.assert_close(w, torch.tensor([[0.3, -1.0, 0.4, 0.6], [-0.4, -0.6, -0.3, 1.0]]))
     assert CROSSGRID.walls_tensor("cpu").device.type == "cpu"
@@ -100,17 +103,17 @@ MOVE_CASES = [
     (CROSSGRID, (0.0, 0.5), (0.5, 0.1), (0.25, 0.6), (True, False)),  # slides up the face
     (CROSSGRID, (0.25, 0.5), (0.1, 0.3), (0.25, 0.8), (True, False)),  # starts on the face, slides
     (CROSSGRID, (0.25, 0.5), (-0.1, 0.3), (0.15, 0.8), (False, False)),  # leaves the face
-    (MAZEGRID, (0.0, 0.0), (3.0, 0.0), (0.3, 0.0), (True, False)),
-    (MAZEGRID, (0.7, 0.0), (-3.0, 0.0), (0.4, 0.0), (True, False)),
-    (MAZEGRID, (0.35, 0.8), (0.0, -3.0), (0.35, 0.6), (False, True)),  # lands on top of the right wall
-    (MAZEGRID, (0.0, 0.7), (1.0, -1.5), (1.0, -0.8), (False, False)),  # over the wall, then down the right
+    (THIN, (0.0, 0.0), (3.0, 0.0), (0.3, 0.0), (True, False)),
+    (THIN, (0.7, 0.0), (-3.0, 0.0), (0.4, 0.0), (True, False)),
+    (THIN, (0.35, 0.8), (0.0, -3.0), (0.35, 0.6), (False, True)),  # lands on top of the right wall
+    (THIN, (0.0, 0.7), (1.0, -1.5), (1.0, -0.8), (False, False)),  # over the wall, then down the right
     # Walls that touch a bound leave no zero-width corridor along that bound.
-    (MAZEGRID, (0.0, -1.0), (1.0, 0.0), (0.3, -1.0), (True, False)),  # not under the right wall along y = -1
-    (MAZEGRID, (0.0, 1.0), (-1.0, 0.0), (-0.3, 1.0), (True, False)),  # not over the left wall along y = 1
+    (THIN, (0.0, -1.0), (1.0, 0.0), (0.3, -1.0), (True, False)),  # not under the right wall along y = -1
+    (THIN, (0.0, 1.0), (-1.0, 0.0), (-0.3, 1.0), (True, False)),  # not over the left wall along y = 1
     (CROSSGRID, (1.0, 0.0), (0.0, 1.0), (1.0, 0.25), (False, True)),  # not up the right bound into a wall
     (CROSSGRID, (0.0, 1.0), (-1.0, 0.0), (-0.25, 1.0), (True, False)),  # top of the upper arm
     (CROSSGRID, (-1.0, -0.1), (0.0, -1.0), (-1.0, -0.25), (False, True)),
-    (MAZEGRID, (0.0, 0.5), (1.0, 1.0), (0.3, 1.0), (True, True)),  # wall, then bound
+    (THIN, (0.0, 0.5), (1.0, 1.0), (0.3, 1.0), (True, True)),  # wall, then bound
 ]
 
 
@@ -182,7 +185,8 @@ def test_sampling_an_infeasible_box_raises():
 
 def test_area_fraction():
     assert CROSSGRID.area_fraction() == pytest.approx(1 - 4 * 0.75**2 / 4, abs=1e-3)
-    assert MAZEGRID.area_fraction() == pytest.approx(1 - 2 * 0.1 * 1.6 / 4, abs=1e-3)
+    assert THIN.area_fraction() == pytest.approx(1 - 2 * 0.1 * 1.6 / 4, abs=1e-3)
+    assert MAZEGRID.area_fraction() == pytest.approx(11 / 25, abs=1e-3)  # 11 free cells of 25
     assert Layout("empty", walls=(), target=(0.5, 0.5, 1.0, 1.0)).area_fraction() == pytest.approx(1.0)
 
 
@@ -207,7 +211,7 @@ def test_layouts_match_the_thesis():
     assert CROSSGRID.target == (0.9, -0.25, 1.0, 0.25)
     assert MAZEGRID.target == (0.75, -1.0, 1.0, -0.75)
     assert (CROSSGRID.low, CROSSGRID.high) == (-1.0, 1.0)
-    assert len(CROSSGRID.walls) == 4 and len(MAZEGRID.walls) == 2
+    assert len(CROSSGRID.walls) == 4 and len(MAZEGRID.walls) == 5
     moved = dataclasses.replace(CROSSGRID, start=(0.5, 0.0))
     assert moved.start == (0.5, 0.0) and torch.equal(moved.walls_tensor(), CROSSGRID.walls_tensor())
 
@@ -220,3 +224,34 @@ def test_get_layout():
     for bad in ("antmaze", "", 3, None):
         with pytest.raises(ValueError, match="layout"):
             get_layout(bad)
+
+
+# The new MazeGrid, cell by cell (rows from the top, as drawn in its docstring): 1 free, 0 wall.
+MAZE_CELLS = [
+    [0, 0, 0, 0, 0],
+    [0, 0, 1, 1, 1],
+    [1, 0, 1, 0, 1],
+    [1, 1, 1, 0, 1],
+    [0, 0, 0, 0, 1],
+]
+
+
+def test_mazegrid_cells_match_its_picture():
+    centres = torch.tensor([-0.8, -0.4, 0.0, 0.4, 0.8])
+    for row, y in enumerate(centres.flip(0).tolist()):
+        points = torch.stack([centres, torch.full((5,), y)], -1)
+        assert MAZEGRID.is_feasible(points).int().tolist() == MAZE_CELLS[row], f"row {row} (y = {y})"
+
+
+def test_mazegrid_is_a_corridor_maze():
+    """Feasible fraction within 30-45 % (GoalGAN's maze about 35 %, CrossGrid 43.75 %), corridors one cell wide."""
+    assert 0.30 <= MAZEGRID.area_fraction() <= 0.45
+    assert 0.30 <= CROSSGRID.area_fraction() <= 0.45
+    # the straight way down from the start is walled in: the bottom of the middle corridor is a dead end
+    end, _ = MAZEGRID.move(torch.tensor([[0.0, 0.0]]), torch.tensor([[0.0, -2.0]]))
+    torch.testing.assert_close(end, torch.tensor([[0.0, -0.6]]))
+    # and the right corridor is reached only over the top: moving right from the start stops at the wall
+    end, _ = MAZEGRID.move(torch.tensor([[0.0, 0.0]]), torch.tensor([[2.0, 0.0]]))
+    torch.testing.assert_close(end, torch.tensor([[0.2, 0.0]]))
+    for waypoint in MAZEGRID.route:
+        assert bool(MAZEGRID.is_feasible(torch.tensor([waypoint])).all())
