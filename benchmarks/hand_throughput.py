@@ -64,7 +64,7 @@ from torchrl.envs import DoubleToFloat, EnvBase, GymEnv, ParallelEnv, SerialEnv,
 import dcg  # noqa: F401  (registers the ids)
 from dcg.envs.goal_env_batch import GoalEnvBatch
 from dcg.envs.hand_targets import load_hand_targets
-from dcg.samplers import TargetGoalProposer
+from dcg.proposers import TargetGoalProposer
 from dcg.transforms import ResetGoal
 
 logger = logging.getLogger("hand_throughput")

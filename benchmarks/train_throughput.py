@@ -1,6 +1,6 @@
 """DDPG + HER training throughput: dcg's training loop against plain torch and Stable-Baselines3, in one run.
 
-Settings are those of ``recipes/configs/her.yaml`` (OpenAI baselines' HER defaults) with ``goals=uniform``:
+Settings are those of ``recipes/configs/her.yaml`` (OpenAI baselines' HER defaults) with ``goals=uniform_feasible``:
 CrossGrid, ``n_envs`` episodes of 150 steps collected in parallel per cycle, then ``updates`` gradient steps of
 batch 256, actor and critic 3 x 256 ReLU (``--activation tanh`` measures ``her_grid.yaml``'s Tanh), ``future``
 relabelling with ``k = 4``, Adam, soft target update after every update; one CPU thread
@@ -78,7 +78,8 @@ from dcg.envs import get_layout, make_grid_env
 from dcg.evaluation import coverage, grid_goal_sets
 from dcg.modules import HERActor, HERCritic, HERExploration, RunningNormalizer
 from dcg.objectives import ForeachSoftUpdate, HERDDPGLoss
-from dcg.samplers import HindsightSampler, UniformGoalProposer
+from dcg.proposers import UniformGoalProposer
+from dcg.samplers import HindsightSampler
 from dcg.storages import IndexSelectStorage
 from dcg.transforms import HindsightRelabel, ResetGoal
 
@@ -96,7 +97,7 @@ def now() -> float:
 # -- 1. dcg, as recipes/her.py builds and runs it ------------------------------------------------------------------
 @dataclass
 class DCG:
-    """The pieces of recipes/her.py (goals=uniform), built the same way, and the loop's time accounts."""
+    """The pieces of recipes/her.py (goals=uniform_feasible), built the same way, and the loop's time accounts."""
 
     cfg: dict
     n_envs: int
@@ -498,7 +499,7 @@ def main() -> None:
     except ImportError:
         sb3_version = None
     print(
-        f"train_throughput: {ENV}, goals uniform, {n_envs} envs x 150 steps then {updates} updates per cycle "
+        f"train_throughput: {ENV}, goals uniform_feasible, {n_envs} envs x 150 steps then {updates} updates per cycle "
         f"(recipes/configs/her.yaml), batch {cfg['batch_size']}, actor/critic {cfg['hidden']} {args.activation}, "
         f"future k={cfg['relabel']['k']}, buffer {cfg['buffer_size']:,}, eval every {cfg['eval_every']} cycles; "
         f"{rounds} round(s) of {cycles_per_round} cycles per loop; 1 thread; flush denormals "

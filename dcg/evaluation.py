@@ -18,8 +18,8 @@ from torchrl.envs import Compose, EnvBase, Transform, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from dcg.envs.layout import Layout, get_layout
-from dcg.samplers.fixed import FixedGoalProposer, check_goals
-from dcg.samplers.proposer import GoalProposer, check_count
+from dcg.proposers.fixed import FixedGoalProposer, check_goals
+from dcg.proposers.proposer import GoalProposer, check_count
 from dcg.transforms.reset_goal import ResetGoal
 
 __all__ = ["coverage", "grid_goal_sets", "MakeEnv"]
@@ -76,7 +76,7 @@ def coverage(
     through ``env.rollout(max_steps or horizon, policy, break_when_any_done=False, auto_reset=True)``.
 
     The goals reach the env through its :class:`~dcg.transforms.ResetGoal` transform, whose proposer is replaced,
-    for the evaluation, by a :class:`~dcg.samplers.FixedGoalProposer` so that a full reset assigns goal ``i`` to env
+    for the evaluation, by a :class:`~dcg.proposers.FixedGoalProposer` so that a full reset assigns goal ``i`` to env
     ``i``. ``env`` is either
 
     - a factory ``make_env(batch_size, proposer) -> EnvBase`` (:data:`MakeEnv`): called once with
@@ -111,7 +111,7 @@ def coverage(
         >>> from torchrl.envs import TransformedEnv
         >>> from dcg.envs import CrossGrid
         >>> from dcg.evaluation import coverage
-        >>> from dcg.samplers import UniformGoalProposer
+        >>> from dcg.proposers import UniformGoalProposer
         >>> from dcg.transforms import ResetGoal
         >>> def make_env(batch_size, proposer):
         ...     return TransformedEnv(CrossGrid(batch_size=batch_size), ResetGoal(proposer))

@@ -245,7 +245,7 @@ def plot_goal_snapshots(
     Keyword Args:
         labels (sequence of str, optional): panel titles; default ``"cycle c"``.
         goal_labels (sequence of Tensor, optional): ``goal_labels[c]`` is the ``[n]`` integer label of each goal
-            of cycle ``c`` (GoalGAN's :data:`~dcg.samplers.TOO_HARD`, ``INTERMEDIATE``, ``MASTERED``), drawn in
+            of cycle ``c`` (GoalGAN's :data:`~dcg.proposers.TOO_HARD`, ``INTERMEDIATE``, ``MASTERED``), drawn in
             :data:`GOAL_LABEL_COLORS` with a legend.
         label_names (sequence of str): the legend's names of the labels.
 

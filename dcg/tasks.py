@@ -30,10 +30,10 @@ from torchrl.envs import EnvBase, ParallelEnv
 from dcg.envs import LAYOUTS, GoalEnvBatch, get_layout, make_grid_env
 from dcg.envs.layout import Layout
 from dcg.evaluation import grid_goal_sets
+from dcg.proposers import EnvGoalProposer, GoalProposer, UniformGoalProposer
 from dcg.reward import GoalEnvReward, GoalReward
-from dcg.samplers import EnvGoalProposer, GoalProposer, UniformGoalProposer
 
-__all__ = ["Task", "make_task"]
+__all__ = ["UNIFORM_GOALS", "Task", "make_task"]
 
 
 @dataclass
@@ -67,13 +67,33 @@ class Task:
     layout: Layout | None = field(default=None, repr=False)
     uniform_env_kwargs: dict | None = None
 
-    def uniform_proposer(self, seed: int | None = None) -> GoalProposer:
-        """HER Uniform's goals: uniform over the goal box (the feasible part of a grid's) where it is bounded, else
-        the env's own goal distribution (:class:`~dcg.samplers.EnvGoalProposer`, made with ``uniform_env_kwargs``)."""
-        if self.low is None or self.high is None:
+    def uniform_proposer(self, kind: str = "uniform", seed: int | None = None) -> GoalProposer:
+        """HER Uniform's (and PPO's) goals, of one of the :data:`UNIFORM_GOALS` kinds.
+
+        * ``"uniform_box"``: uniform over the whole goal box, walls included (the thesis's and GoalGAN's reference
+          baseline; goals inside walls are never reached). Needs a bounded goal space.
+        * ``"uniform_feasible"``: uniform over the feasible part of a grid's box. Grids only.
+        * ``"uniform"``: gymnasium ids only: uniform over the goal box where it is bounded, else the env's own goal
+          distribution (:class:`~dcg.proposers.EnvGoalProposer`, made with ``uniform_env_kwargs``). On a grid the
+          name is ambiguous and refused.
+        """
+        if kind not in UNIFORM_GOALS:
+            raise ValueError(f"kind must be one of {UNIFORM_GOALS}, got {kind!r}.")
+        bounded = self.low is not None and self.high is not None
+        if kind == "uniform" and self.layout is not None:
+            raise ValueError(f"goals 'uniform' is ambiguous on {self.name}: use 'uniform_box' or 'uniform_feasible'.")
+        if kind == "uniform_feasible" and self.layout is None:
+            raise ValueError(f"'uniform_feasible' needs a grid layout; {self.name} has none (use 'uniform').")
+        if kind == "uniform_box" and not bounded:
+            raise ValueError(f"'uniform_box' needs a bounded goal space; {self.name}'s is not (use 'uniform').")
+        if not bounded:
             return EnvGoalProposer(self.name, env_kwargs=self.uniform_env_kwargs, seed=seed)
-        feasible = self.layout.is_feasible if self.layout is not None else None
+        feasible = self.layout.is_feasible if kind == "uniform_feasible" else None
         return UniformGoalProposer(self.low, self.high, goal_dim=self.goal_dim, feasible=feasible, seed=seed)
+
+
+UNIFORM_GOALS = ("uniform_box", "uniform_feasible", "uniform")
+"""The kinds of uniform goals :meth:`Task.uniform_proposer` makes."""
 
 
 def _load_targets(path: str | Path) -> tuple[torch.Tensor, torch.Tensor]:

@@ -8,7 +8,8 @@ Each iteration (Algorithm 2 / 3) the proposer holds a goal set of ``goals_per_it
 70:30 with replayed mastered goals; Directed GoalGAN keeps the ``eps`` best-rated of more candidates). A stock
 TorchRL ``Collector`` over ``TransformedEnv(<env of goals_per_iteration envs>, ResetGoal(proposer))`` gives every goal
 one episode per batch (the env comes from ``dcg.tasks.make_task``: a grid, where GoalGAN's methods run, or, for
-``method=uniform`` / ``targets``, any gymnasium GoalEnv id with a ``targets_file``); each batch trains PPO
+``method=uniform`` / ``targets``, any gymnasium GoalEnv id with a ``targets_file``; on a grid PPO's uniform goals
+are ``uniform_box``, the whole box as in the thesis, or ``uniform_feasible``); each batch trains PPO
 (``ClipPPOLoss`` with ``GAE``), and ``trials`` batches make the iteration.
 ``proposer.observe`` then labels every goal by its success rate over its ``trials`` episodes (too hard,
 intermediate, mastered), trains the GAN on the intermediate ones, stores the mastered ones and builds the next goal
@@ -39,7 +40,7 @@ from dcg.config import load_config
 from dcg.envs import LAYOUTS
 from dcg.evaluation import coverage
 from dcg.modules import RunningNormalizer, TargetDiscriminator, normalized_input
-from dcg.samplers import (
+from dcg.proposers import (
     INTERMEDIATE,
     MASTERED,
     TOO_HARD,
@@ -48,11 +49,11 @@ from dcg.samplers import (
     GoalGANProposer,
     TargetGoalProposer,
 )
-from dcg.tasks import make_task
+from dcg.tasks import UNIFORM_GOALS, make_task
 from dcg.transforms import ResetGoal
 
 logger = logging.getLogger("recipes.goalgan")
-METHODS = ("goalgan", "directed_goalgan", "uniform", "targets")
+METHODS = ("goalgan", "directed_goalgan", "targets", *UNIFORM_GOALS)
 METRICS = [
     "iteration",
     "env_steps",
@@ -142,7 +143,10 @@ def main(argv: list[str]) -> dict:
     elif cfg["method"] == "targets":  # PPO on the training targets (the thesis's HER-versus-PPO check)
         proposer = TargetGoalProposer(targets, seed=cfg["seed"])
     else:
-        proposer = task.uniform_proposer(cfg["seed"])
+        try:
+            proposer = task.uniform_proposer(cfg["method"], cfg["seed"])
+        except ValueError as error:
+            raise SystemExit(f"method={cfg['method']}: {error}") from error
 
     def make_env(n: int, goal_proposer) -> TransformedEnv:
         return TransformedEnv(task.make_base(n, cfg["seed"]), ResetGoal(goal_proposer, reward_fn=task.reward_fn))

@@ -37,19 +37,14 @@ from dcg.config import load_config
 from dcg.evaluation import coverage
 from dcg.modules import HERActor, HERCritic, HERExploration, RunningNormalizer, TargetDiscriminator
 from dcg.objectives import ForeachSoftUpdate, HERDDPGLoss
-from dcg.samplers import (
-    DirectedHERProposer,
-    FixedGoalProposer,
-    HindsightSampler,
-    NearestAchievedGoalProposer,
-    TargetGoalProposer,
-)
+from dcg.proposers import DirectedHERProposer, FixedGoalProposer, NearestAchievedGoalProposer, TargetGoalProposer
+from dcg.samplers import HindsightSampler
 from dcg.storages import IndexSelectStorage
-from dcg.tasks import make_task
+from dcg.tasks import UNIFORM_GOALS, make_task
 from dcg.transforms import HindsightRelabel, ResetGoal
 
 logger = logging.getLogger("recipes.her")
-GOALS = ("uniform", "targets", "l2", "directed", "directed_prio")
+GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS)
 METRICS = [
     "cycle",
     "env_steps",
@@ -120,7 +115,10 @@ def main(argv: list[str]) -> dict:
     elif cfg["goals"] == "targets":
         proposer = TargetGoalProposer(targets, seed=cfg["seed"])
     else:
-        proposer = task.uniform_proposer(cfg["seed"])
+        try:
+            proposer = task.uniform_proposer(cfg["goals"], cfg["seed"])
+        except ValueError as error:
+            raise SystemExit(f"goals={cfg['goals']}: {error}") from error
 
     def make_env(n: int, goal_proposer, workers: int = 1) -> TransformedEnv:
         base = task.make_base(n, cfg["seed"], workers)

@@ -21,8 +21,9 @@ from torchrl.modules import MLP, AdditiveGaussianModule, TanhModule, ValueOperat
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
 from dcg.envs import CROSSGRID, CrossGrid
+from dcg.proposers import UniformGoalProposer
 from dcg.reward import GoalReward
-from dcg.samplers import HindsightSampler, UniformGoalProposer
+from dcg.samplers import HindsightSampler
 from dcg.transforms import HindsightRelabel, ResetGoal
 
 parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

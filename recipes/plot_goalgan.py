@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 from dcg.plotting import plot_curves, plot_goal_snapshots
 from dcg.runs import complete_runs, coverage_table, curves, load_runs
 
-ORDER = ("goalgan", "directed_goalgan", "uniform")
+ORDER = ("goalgan", "directed_goalgan", "uniform_box", "uniform_feasible", "uniform", "targets")
 
 
 def goal_development(env: str, history: list[dict], panels: int) -> Figure:

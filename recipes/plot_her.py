@@ -27,7 +27,7 @@ from dcg.envs.hand_targets import load_hand_targets
 from dcg.plotting import mean_ci, plot_curves, plot_goal_snapshots
 from dcg.runs import complete_runs, coverage_table, curriculum_distance, curves, load_runs
 
-ORDER = ("directed", "directed_prio", "targets", "uniform", "l2")
+ORDER = ("directed", "directed_prio", "targets", "l2", "uniform_box", "uniform_feasible", "uniform")
 
 
 def curriculum_curves(root: Path, env: str, cycles: dict[str, int]) -> tuple[dict, str]:

@@ -9,7 +9,7 @@ from torchrl.envs import TransformedEnv
 
 from dcg.envs import CROSSGRID, MAZEGRID, CrossGrid
 from dcg.evaluation import coverage, grid_goal_sets
-from dcg.samplers import FixedGoalProposer, GoalProposer, UniformGoalProposer
+from dcg.proposers import FixedGoalProposer, GoalProposer, UniformGoalProposer
 from dcg.transforms import ResetGoal
 
 # right arm near the axis (reached by going right) interleaved with left / top arm goals (never reached)

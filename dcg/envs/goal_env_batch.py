@@ -162,7 +162,7 @@ class GoalEnvBatch(EnvBase):
         >>> from torchrl.envs import TransformedEnv
         >>> from torchrl.envs.utils import check_env_specs
         >>> from dcg.envs.goal_env_batch import GoalEnvBatch
-        >>> from dcg.samplers import FixedGoalProposer
+        >>> from dcg.proposers import FixedGoalProposer
         >>> from dcg.transforms import ResetGoal
         >>> env = GoalEnvBatch("dcg/CrossGrid-v0", 4, seed=0)  # dcg's grid id: always registered by ``import dcg``
         >>> check_env_specs(env)

@@ -486,7 +486,7 @@ class HandBlockRotateXEnv(_HandFixes, _BlockBase):
         reward_type (str): ``"sparse"`` (default) or ``"dense"`` (``-(10 * d_pos + d_rot)``).
         goal_distribution (str): the goals the env draws itself: ``"rotate_x"`` (default: the start orientation
             turned 90 degrees about x) or ``"uniform"`` (a uniformly random orientation at the start position; what
-            HER Uniform trains on, through :class:`dcg.samplers.EnvGoalProposer`).
+            HER Uniform trains on, through :class:`dcg.proposers.EnvGoalProposer`).
         render_mode (str, optional): ``None``, ``"rgb_array"`` or ``"human"``.
         **kwargs: passed to gymnasium-robotics' ``MujocoHandBlockEnv`` (``width``, ``height``, ...).
 

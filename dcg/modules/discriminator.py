@@ -2,7 +2,7 @@
 
 A small MLP with one sigmoid output that learns to tell the user's *target* goals (label 1) from the goals the
 policy reached (label 0). Its rating ``D(g)`` in ``(0, 1)`` measures how promising a goal is on the way to the
-target region; Directed HER (:class:`dcg.samplers.DirectedHERProposer`) and Directed GoalGAN use it to choose
+target region; Directed HER (:class:`dcg.proposers.DirectedHERProposer`) and Directed GoalGAN use it to choose
 training goals.
 """
 

@@ -3,7 +3,7 @@
 GoalGAN's GAN is not trained on a data set of "real" samples: its discriminator learns from *labelled* goals, good
 goals (label 1, of intermediate difficulty) and bad ones (label 0), to which the generator's own samples are added as
 bad goals. The generator then learns to produce goals that the discriminator scores as good. This module is the GAN
-alone; :class:`dcg.samplers.GoalGANProposer` labels goals and drives it.
+alone; :class:`dcg.proposers.GoalGANProposer` labels goals and drives it.
 
 **Loss constants.** The least-squares losses of Mao et al. (2017) push the discriminator's scores of real samples to
 ``b`` and of generated samples to ``a``, and the generator's to ``c`` (thesis eq. 2.10). GoalGAN's published code

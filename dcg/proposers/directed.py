@@ -17,8 +17,8 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey, unravel_key
 
 from dcg.modules.discriminator import TargetDiscriminator
-from dcg.samplers.fixed import achieved_goals, check_goals
-from dcg.samplers.proposer import GoalProposer, check_count
+from dcg.proposers.fixed import achieved_goals, check_goals
+from dcg.proposers.proposer import GoalProposer, check_count
 
 __all__ = ["DirectedHERProposer", "best_per_trajectory"]
 
@@ -56,7 +56,7 @@ def best_per_trajectory(scores: torch.Tensor, traj_ids: torch.Tensor) -> tuple[t
 
     Examples:
         >>> import torch
-        >>> from dcg.samplers import best_per_trajectory
+        >>> from dcg.proposers import best_per_trajectory
         >>> scores = torch.tensor([0.1, 0.7, 0.3, 0.9, 0.2])
         >>> traj_ids = torch.tensor([4, 4, 2, 2, 4])
         >>> ids, rows = best_per_trajectory(scores, traj_ids)
@@ -132,7 +132,7 @@ class DirectedHERProposer(GoalProposer):
         >>> import torch
         >>> from tensordict import TensorDict
         >>> from dcg.modules import TargetDiscriminator
-        >>> from dcg.samplers import DirectedHERProposer
+        >>> from dcg.proposers import DirectedHERProposer
         >>> _ = torch.manual_seed(0)
         >>> targets = torch.tensor([[0.95, 0.0], [0.9, 0.1]])
         >>> proposer = DirectedHERProposer(TargetDiscriminator(2), targets, eps=0.2, seed=0)

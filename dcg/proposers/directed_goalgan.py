@@ -19,11 +19,11 @@ from typing import Any
 import torch
 
 from dcg.modules.discriminator import TargetDiscriminator
-from dcg.samplers.directed import check_discriminator, check_eps
-from dcg.samplers.fixed import check_goals
-from dcg.samplers.goalgan import GoalGANProposer
-from dcg.samplers.proposer import check_count
-from dcg.samplers.uniform import Bound
+from dcg.proposers.directed import check_discriminator, check_eps
+from dcg.proposers.fixed import check_goals
+from dcg.proposers.goalgan import GoalGANProposer
+from dcg.proposers.proposer import check_count
+from dcg.proposers.uniform import Bound
 
 __all__ = ["DirectedGoalGANProposer", "check_eps", "select_by_rating"]
 
@@ -67,7 +67,7 @@ def select_by_rating(
 
     Examples:
         >>> import torch
-        >>> from dcg.samplers import select_by_rating
+        >>> from dcg.proposers import select_by_rating
         >>> candidates = torch.arange(6.0).unsqueeze(-1)
         >>> ratings = torch.tensor([0.1, 0.9, 0.3, 0.8, 0.2, 0.0])
         >>> selected = select_by_rating(candidates, ratings, 4, 0.5, torch.Generator().manual_seed(0))
@@ -97,7 +97,7 @@ def select_by_rating(
 class DirectedGoalGANProposer(GoalGANProposer):
     """Directed GoalGAN: each iteration's goal set selected from ``k`` GoalGAN candidates by a target discriminator.
 
-    Everything of :class:`~dcg.samplers.GoalGANProposer` holds, except how the goal set is built (Algorithm 3,
+    Everything of :class:`~dcg.proposers.GoalGANProposer` holds, except how the goal set is built (Algorithm 3,
     lines 5-6): ``num_candidates`` goals are generated as GoalGAN's goal set would be (GAN goals with noise, mixed
     ``new_fraction`` : rest with replayed ones), rated with ``discriminator.rate``, and :func:`select_by_rating`
     keeps ``goals_per_iteration`` of them. :meth:`observe` does GoalGAN's learning, then (line 10) fits the
@@ -120,7 +120,7 @@ class DirectedGoalGANProposer(GoalGANProposer):
         train_discriminator (bool): fit the discriminator in :meth:`observe` and :meth:`pretrain`. Default ``True``.
         discriminator_steps (int): optimizer steps per fit, ``>= 1``. Default ``100``.
         discriminator_batch_size (int): the discriminator's minibatch size, ``>= 2``. Default ``128``.
-        **kwargs: the other keyword arguments of :class:`~dcg.samplers.GoalGANProposer` (``goal_dim``, ``gan``,
+        **kwargs: the other keyword arguments of :class:`~dcg.proposers.GoalGANProposer` (``goal_dim``, ``gan``,
             ``goals_per_iteration``, ``r_min``, ``r_max``, ``seed``, ``device``, ...).
 
     Attributes:
@@ -129,7 +129,7 @@ class DirectedGoalGANProposer(GoalGANProposer):
     Examples:
         >>> import torch
         >>> from dcg.modules import TargetDiscriminator
-        >>> from dcg.samplers import DirectedGoalGANProposer
+        >>> from dcg.proposers import DirectedGoalGANProposer
         >>> _ = torch.manual_seed(0)
         >>> targets = torch.tensor([[0.95, 0.0], [0.92, 0.1]])
         >>> proposer = DirectedGoalGANProposer(

@@ -9,7 +9,7 @@ import gymnasium
 import numpy as np
 import torch
 
-from dcg.samplers.proposer import GoalProposer
+from dcg.proposers.proposer import GoalProposer
 
 __all__ = ["EnvGoalProposer"]
 
@@ -34,7 +34,7 @@ class EnvGoalProposer(GoalProposer):
         >>> import pytest
         >>> _ = pytest.importorskip("gymnasium_robotics")  # the robotics extra: pip install 'dcg[robotics]'
         >>> import torch, dcg
-        >>> from dcg.samplers import EnvGoalProposer
+        >>> from dcg.proposers import EnvGoalProposer
         >>> proposer = EnvGoalProposer("dcg/HandBlockRotateX-v0", env_kwargs={"goal_distribution": "uniform"}, seed=0)
         >>> goals = proposer.propose(4)  # uniformly random cube orientations (position, then a unit quaternion)
         >>> goals.shape, torch.allclose(goals[:, 3:].norm(dim=-1), torch.ones(4))

@@ -10,7 +10,7 @@ from typing import Any
 import torch
 from tensordict import NestedKey, TensorDictBase
 
-from dcg.samplers.proposer import GoalProposer, check_count
+from dcg.proposers.proposer import GoalProposer, check_count
 
 __all__ = ["FixedGoalProposer", "check_goals"]
 
@@ -35,7 +35,7 @@ def check_goals(
 
     Examples:
         >>> import torch
-        >>> from dcg.samplers import check_goals
+        >>> from dcg.proposers import check_goals
         >>> check_goals(torch.tensor([[1, 2]]), "targets").dtype
         torch.float32
     """
@@ -96,7 +96,7 @@ class FixedGoalProposer(GoalProposer):
 
     Examples:
         >>> import torch
-        >>> from dcg.samplers import FixedGoalProposer
+        >>> from dcg.proposers import FixedGoalProposer
         >>> proposer = FixedGoalProposer(torch.tensor([[0.0, 0.0], [0.5, 0.0], [1.0, 0.0]]))
         >>> proposer.propose(2)[:, 0].tolist()
         [0.0, 0.5]

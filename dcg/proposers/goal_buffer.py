@@ -13,8 +13,8 @@ from typing import Any
 
 import torch
 
-from dcg.samplers.fixed import check_goals
-from dcg.samplers.proposer import check_count
+from dcg.proposers.fixed import check_goals
+from dcg.proposers.proposer import check_count
 
 __all__ = ["GoalBuffer"]
 
@@ -38,7 +38,7 @@ class GoalBuffer:
 
     Examples:
         >>> import torch
-        >>> from dcg.samplers import GoalBuffer
+        >>> from dcg.proposers import GoalBuffer
         >>> buffer = GoalBuffer(2, min_distance=0.3)
         >>> buffer.add(torch.tensor([[0.0, 0.0], [0.1, 0.0], [0.5, 0.0], [0.0, 0.3]]))  # the 2nd is too close
         3

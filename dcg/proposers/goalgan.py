@@ -1,7 +1,7 @@
 """GoalGAN (Held et al., 2018; thesis section 2.3.4, Algorithm 2): goals of intermediate difficulty from a GAN.
 
 Every iteration trains the policy on a *goal set*: goals from an LSGAN's generator (with Gaussian noise) mixed
-70:30 with goals replayed from a :class:`~dcg.samplers.GoalBuffer`. After the iteration, each goal's success rate
+70:30 with goals replayed from a :class:`~dcg.proposers.GoalBuffer`. After the iteration, each goal's success rate
 over its episodes labels it *too hard*, *intermediate* (a goal of intermediate difficulty, GOID) or *mastered*; the
 GAN learns to generate intermediate goals from these labels, and mastered goals enter the buffer.
 
@@ -29,10 +29,10 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey, unravel_key
 
 from dcg.modules.lsgan import LSGAN
-from dcg.samplers.fixed import check_goals
-from dcg.samplers.goal_buffer import GoalBuffer
-from dcg.samplers.proposer import GoalProposer, check_count
-from dcg.samplers.uniform import Bound, goal_box
+from dcg.proposers.fixed import check_goals
+from dcg.proposers.goal_buffer import GoalBuffer
+from dcg.proposers.proposer import GoalProposer, check_count
+from dcg.proposers.uniform import Bound, goal_box
 
 __all__ = [
     "INTERMEDIATE",
@@ -82,7 +82,7 @@ def label_goals(rates: torch.Tensor, r_min: float = 0.1, r_max: float = 0.9) -> 
 
     Examples:
         >>> import torch
-        >>> from dcg.samplers import label_goals
+        >>> from dcg.proposers import label_goals
         >>> label_goals(torch.tensor([0.0, 0.1, 0.5, 0.9, 1.0])).tolist()  # the bounds are not intermediate
         [0, 0, 1, 2, 2]
     """
@@ -105,7 +105,7 @@ def goal_success_rates(goals: torch.Tensor, successes: torch.Tensor) -> tuple[to
 
     Examples:
         >>> import torch
-        >>> from dcg.samplers import goal_success_rates
+        >>> from dcg.proposers import goal_success_rates
         >>> goals = torch.tensor([[0.5, 0.0], [0.1, 0.0], [0.5, 0.0], [0.5, 0.0]])
         >>> unique, rates, counts = goal_success_rates(goals, torch.tensor([True, False, True, False]))
         >>> unique[:, 0].tolist(), [round(r, 4) for r in rates.tolist()], counts.tolist()
@@ -196,7 +196,7 @@ class GoalGANProposer(GoalProposer):
     Examples:
         >>> import torch
         >>> from tensordict import TensorDict
-        >>> from dcg.samplers import GoalGANProposer
+        >>> from dcg.proposers import GoalGANProposer
         >>> proposer = GoalGANProposer(-1.0, 1.0, goal_dim=2, goals_per_iteration=10, gan_iterations=5, seed=0)
         >>> goals = proposer.propose(10)  # the whole goal set, in a random order
         >>> goals.shape, bool(((goals >= -1) & (goals <= 1)).all())

@@ -9,8 +9,8 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey, unravel_key
 
-from dcg.samplers.fixed import achieved_goals, check_goals
-from dcg.samplers.proposer import GoalProposer, check_count
+from dcg.proposers.fixed import achieved_goals, check_goals
+from dcg.proposers.proposer import GoalProposer, check_count
 
 __all__ = ["NearestAchievedGoalProposer"]
 
@@ -40,7 +40,7 @@ class NearestAchievedGoalProposer(GoalProposer):
     Examples:
         >>> import torch
         >>> from tensordict import TensorDict
-        >>> from dcg.samplers import NearestAchievedGoalProposer
+        >>> from dcg.proposers import NearestAchievedGoalProposer
         >>> proposer = NearestAchievedGoalProposer(torch.tensor([[1.0, 0.0]]), seed=0)
         >>> proposer.propose(1).tolist()  # nothing observed yet: the targets
         [[1.0, 0.0]]

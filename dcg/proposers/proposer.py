@@ -65,7 +65,7 @@ class GoalProposer(ABC):
 
     Examples:
         >>> import torch
-        >>> from dcg.samplers import GoalProposer
+        >>> from dcg.proposers import GoalProposer
         >>> class Origin(GoalProposer):
         ...     def _propose(self, n):
         ...         return torch.zeros(n, self.goal_dim)

@@ -6,7 +6,7 @@ from typing import Any
 
 import torch
 
-from dcg.samplers.proposer import GoalProposer
+from dcg.proposers.proposer import GoalProposer
 
 __all__ = ["TargetGoalProposer"]
 
@@ -27,7 +27,7 @@ class TargetGoalProposer(GoalProposer):
 
     Examples:
         >>> import torch
-        >>> from dcg.samplers import TargetGoalProposer
+        >>> from dcg.proposers import TargetGoalProposer
         >>> targets = torch.tensor([[0.9, 0.0], [0.95, 0.1]])
         >>> proposer = TargetGoalProposer(targets, seed=0)
         >>> goals = proposer.propose(5)

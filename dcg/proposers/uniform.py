@@ -7,7 +7,7 @@ from typing import Any
 
 import torch
 
-from dcg.samplers.proposer import GoalProposer
+from dcg.proposers.proposer import GoalProposer
 
 __all__ = ["UniformGoalProposer"]
 
@@ -72,7 +72,7 @@ class UniformGoalProposer(GoalProposer):
     Examples:
         >>> import torch
         >>> from dcg.envs import CROSSGRID
-        >>> from dcg.samplers import UniformGoalProposer
+        >>> from dcg.proposers import UniformGoalProposer
         >>> proposer = UniformGoalProposer(-1, 1, goal_dim=2, feasible=CROSSGRID.is_feasible, seed=0)
         >>> goals = proposer.propose(100)
         >>> goals.shape

@@ -14,7 +14,7 @@ from torchrl.data import Categorical, Composite, TensorSpec
 from torchrl.envs import GymWrapper, Transform
 from torchrl.envs.transforms.utils import _get_reset
 
-from dcg.samplers.proposer import GoalProposer
+from dcg.proposers.proposer import GoalProposer
 
 __all__ = ["ResetGoal"]
 
@@ -24,7 +24,7 @@ RewardFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 class ResetGoal(Transform):
-    """Sets the desired goal of every episode from a :class:`~dcg.samplers.GoalProposer`, at every (partial) reset.
+    """Sets the desired goal of every episode from a :class:`~dcg.proposers.GoalProposer`, at every (partial) reset.
 
     Modelled on TorchRL's :class:`~torchrl.envs.transforms.TargetReturn`. At each reset the transform asks the
     proposer for exactly as many goals as envs are being reset (``proposer.propose(k)``; the ``"_reset"`` mask of
@@ -44,7 +44,7 @@ class ResetGoal(Transform):
       ``("next", achieved_goal_key)`` and the goal at every step, which is right whatever the worker envs think.
 
     Place the transform on top of a batched env, not inside its workers: a proposer copied into worker processes
-    would neither share its RNG nor see :meth:`~dcg.samplers.GoalProposer.observe`.
+    would neither share its RNG nor see :meth:`~dcg.proposers.GoalProposer.observe`.
 
     Args:
         proposer (GoalProposer): chooses the goals; ``propose(k)`` must return a finite ``[k, *goal_shape]``
@@ -67,7 +67,7 @@ class ResetGoal(Transform):
         >>> import torch
         >>> from torchrl.envs import TransformedEnv
         >>> from dcg.envs import CrossGrid
-        >>> from dcg.samplers import UniformGoalProposer
+        >>> from dcg.proposers import UniformGoalProposer
         >>> from dcg.transforms import ResetGoal
         >>> env = TransformedEnv(CrossGrid(batch_size=4), ResetGoal(UniformGoalProposer(-1, 1, goal_dim=2, seed=0)))
         >>> rollout = env.rollout(5)
@@ -272,7 +272,7 @@ class ResetGoal(Transform):
 
     # -- checkpointing --------------------------------------------------------------------------------------------
     def get_extra_state(self) -> dict[str, Any]:
-        """The proposer's :meth:`~dcg.samplers.GoalProposer.state_dict`, saved with the env's ``state_dict``."""
+        """The proposer's :meth:`~dcg.proposers.GoalProposer.state_dict`, saved with the env's ``state_dict``."""
         state_dict = getattr(self.proposer, "state_dict", None)
         return {"proposer": state_dict() if callable(state_dict) else None}
 

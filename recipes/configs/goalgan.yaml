@@ -2,7 +2,7 @@
 # overridden on the command line: python recipes/goalgan.py method=directed_goalgan env=mazegrid iterations=30
 env: crossgrid          # crossgrid | mazegrid | (uniform, targets only) a gymnasium GoalEnv id, with targets_file
 targets_file: null      # gymnasium ids: torch file of a [m, goal_dim] tensor or {train: ..., validation: ...}
-method: goalgan         # goalgan | directed_goalgan | uniform | targets
+method: goalgan         # goalgan | directed_goalgan | uniform_box | uniform_feasible | targets | uniform (gym ids)
 seed: 0
 out: null               # default: results/goalgan/<env>_<method>_s<seed>
 

@@ -4,7 +4,7 @@ env: crossgrid          # crossgrid | mazegrid | a gymnasium GoalEnv id (then gi
 targets_file: null      # gymnasium ids: torch file of a [m, goal_dim] tensor or {train: ..., validation: ...}
 horizon: null           # gymnasium ids: episode length, default the env spec's max_episode_steps
 uniform_env_kwargs: null  # gymnasium ids with unbounded goals: gymnasium.make kwargs of the env whose goals HER Uniform uses
-goals: directed         # uniform | targets | l2 | directed | directed_prio
+goals: directed         # directed | directed_prio | targets | l2 | uniform_box | uniform_feasible | uniform (gym ids)
 seed: 0
 out: null               # default: results/her/<env>_<goals>_s<seed>
 

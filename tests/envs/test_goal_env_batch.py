@@ -14,8 +14,8 @@ from torchrl.envs.utils import check_env_specs
 
 import dcg  # noqa: F401  (registers the ids)
 from dcg.envs.goal_env_batch import GoalEnvBatch
+from dcg.proposers import FixedGoalProposer
 from dcg.reward import GoalReward
-from dcg.samplers import FixedGoalProposer
 from dcg.transforms import ResetGoal
 
 GRID = "dcg/CrossGrid-v0"

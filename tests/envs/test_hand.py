@@ -32,8 +32,8 @@ from dcg.envs.hand import (  # noqa: E402
     quat_mul,
     rotation_distance,
 )
+from dcg.proposers import FixedGoalProposer  # noqa: E402
 from dcg.reward import GoalEnvReward  # noqa: E402
-from dcg.samplers import FixedGoalProposer  # noqa: E402
 from dcg.transforms import ResetGoal  # noqa: E402
 
 REACH, BLOCK = "dcg/HandReachThumbsUp-v0", "dcg/HandBlockRotateX-v0"

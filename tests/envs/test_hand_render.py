@@ -31,7 +31,7 @@ from dcg.envs.hand_render import (  # noqa: E402
 )
 from dcg.envs.hand_targets import load_hand_targets  # noqa: E402
 from dcg.modules import TargetDiscriminator  # noqa: E402
-from dcg.samplers import DirectedHERProposer  # noqa: E402
+from dcg.proposers import DirectedHERProposer  # noqa: E402
 
 SIZE = 128
 

@@ -11,7 +11,7 @@ from torchrl.modules import MLP, TanhModule, ValueOperator
 
 from dcg.envs import get_layout, make_grid_env
 from dcg.modules import HERActor, HERCritic, RunningNormalizer, normalized_input
-from dcg.samplers import UniformGoalProposer
+from dcg.proposers import UniformGoalProposer
 from dcg.transforms import ResetGoal
 
 

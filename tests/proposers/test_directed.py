@@ -10,7 +10,7 @@ from torchrl.envs import TransformedEnv
 
 from dcg.envs import CrossGrid
 from dcg.modules import TargetDiscriminator
-from dcg.samplers import DirectedHERProposer, best_per_trajectory
+from dcg.proposers import DirectedHERProposer, best_per_trajectory
 from dcg.transforms import ResetGoal
 
 TARGETS = torch.tensor([[0.95, 0.0], [0.92, 0.1], [0.98, -0.1]])

@@ -10,7 +10,7 @@ import torch
 from tensordict import TensorDict
 
 from dcg.modules import TargetDiscriminator
-from dcg.samplers import DirectedGoalGANProposer, select_by_rating
+from dcg.proposers import DirectedGoalGANProposer, select_by_rating
 
 TARGETS = torch.tensor([[0.95, 0.0], [0.92, 0.1], [0.98, -0.1]])
 

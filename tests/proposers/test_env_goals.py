@@ -4,7 +4,7 @@ import pytest
 import torch
 
 import dcg  # noqa: F401  (registers the ids)
-from dcg.samplers import EnvGoalProposer
+from dcg.proposers import EnvGoalProposer
 
 pytest.importorskip("gymnasium_robotics")
 

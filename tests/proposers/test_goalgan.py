@@ -9,15 +9,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from dcg.samplers import (
-    INTERMEDIATE,
-    MASTERED,
-    TOO_HARD,
-    GoalBuffer,
-    GoalGANProposer,
-    goal_success_rates,
-    label_goals,
-)
+from dcg.proposers import INTERMEDIATE, MASTERED, TOO_HARD, GoalBuffer, GoalGANProposer, goal_success_rates, label_goals
 
 
 @pytest.fixture(autouse=True)

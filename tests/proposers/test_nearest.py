@@ -6,7 +6,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from dcg.samplers import NearestAchievedGoalProposer
+from dcg.proposers import NearestAchievedGoalProposer
 
 TARGETS = torch.tensor([[0.95, 0.0], [0.0, 0.95], [-0.95, -0.95]])
 

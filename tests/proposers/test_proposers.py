@@ -8,7 +8,7 @@ import torch
 from tensordict import TensorDict
 
 from dcg.envs import CROSSGRID
-from dcg.samplers import GoalProposer, TargetGoalProposer, UniformGoalProposer, check_count
+from dcg.proposers import GoalProposer, TargetGoalProposer, UniformGoalProposer, check_count
 
 TARGETS = torch.tensor([[0.9, 0.0], [0.95, 0.1], [1.0, -0.2], [0.92, 0.24], [0.97, -0.05]])
 

@@ -27,7 +27,7 @@ TINY = [
 ]
 
 
-@pytest.mark.parametrize("method", ["goalgan", "directed_goalgan", "uniform"])
+@pytest.mark.parametrize("method", ["goalgan", "directed_goalgan", "uniform_box", "uniform_feasible"])
 def test_goalgan_recipe_runs_and_writes_outputs(tmp_path, method):
     goalgan = load("goalgan")
     out = tmp_path / method
@@ -38,10 +38,10 @@ def test_goalgan_recipe_runs_and_writes_outputs(tmp_path, method):
     for r in rows:
         assert 0.0 <= float(r["coverage_space"]) <= 1.0 and 0.0 <= float(r["coverage_target"]) <= 1.0
         assert all(float(r[f"time_{k}"]) > 0 for k in ("collect", "ppo", "eval"))
-        assert float(r["time_gan"]) >= 0 if method == "uniform" else float(r["time_gan"]) > 0
+        assert float(r["time_gan"]) >= 0 if method.startswith("uniform") else float(r["time_gan"]) > 0
     assert (out / "checkpoint" / "state.pt").exists() and (out / "config.yaml").exists()
     history = torch.load(out / "goals.pt")
-    if method == "uniform":
+    if method.startswith("uniform"):
         assert history == [] and rows[0]["too_hard"] == ""
     else:
         assert [h["iteration"] for h in history] == [1, 2]
@@ -93,7 +93,7 @@ def test_goalgan_sweep_and_plot(tmp_path):
         str(RECIPES / "sweep.py"),
         "recipe=goalgan",
         "env=crossgrid",
-        "method=goalgan,uniform",
+        "method=goalgan,uniform_box",
         "seeds=0-1",
         "jobs=2",
         f"root={root}",
@@ -117,7 +117,7 @@ def test_goalgan_sweep_and_plot(tmp_path):
     assert (root / "crossgrid_goalgan_s1" / "goal_development.png").exists()
     assert not (docs / "crossgrid_uniform_goals.png").exists()  # uniform goals have no labels
     table = (docs / "crossgrid_goalgan_table.md").read_text()
-    assert "| goalgan | 2 |" in table and "| uniform | 2 |" in table
+    assert "| goalgan | 2 |" in table and "| uniform_box | 2 |" in table
     assert "iteration / env steps to 50% target coverage" in table
 
 

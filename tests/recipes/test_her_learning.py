@@ -20,7 +20,7 @@ def test_her_uniform_learns_crossgrid(tmp_path):
         load("her").main(
             [
                 f"config={RECIPES / 'configs' / 'her_grid.yaml'}",
-                "goals=uniform",
+                "goals=uniform_feasible",
                 "cycles=30",
                 f"seed={seed}",
                 f"out={out}",

@@ -22,7 +22,7 @@ TINY = [
 ]
 
 
-@pytest.mark.parametrize("goals", ["directed", "directed_prio", "targets", "uniform", "l2"])
+@pytest.mark.parametrize("goals", ["directed", "directed_prio", "targets", "uniform_box", "uniform_feasible", "l2"])
 def test_her_recipe_runs_and_writes_outputs(tmp_path, goals):
     her = load("her")
     out = tmp_path / goals

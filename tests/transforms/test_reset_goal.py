@@ -23,8 +23,8 @@ from torchrl.envs import CatTensors, Compose, GymEnv, ParallelEnv, SerialEnv, St
 from torchrl.envs.utils import check_env_specs, step_mdp
 
 from dcg.envs import CrossGrid
+from dcg.proposers import GoalProposer, UniformGoalProposer
 from dcg.reward import GoalReward
-from dcg.samplers import GoalProposer, UniformGoalProposer
 from dcg.transforms import ResetGoal
 
 REWARD = GoalReward(0.02)  # the grid envs' default reward
