@@ -6,12 +6,10 @@ things differ from TorchRL's :class:`~torchrl.envs.GymEnv`:
 
 * speed: the ``k`` simulations are stepped in a plain Python loop inside one ``_step`` and the outputs are written
   into numpy arrays (one ``torch.from_numpy`` per entry), so TorchRL's per-step cost (tensordict bookkeeping,
-  transforms, collector) is paid once per batch of ``k`` env steps instead of once per env step. On this project's
-  busy 2-core machine (``benchmarks/hand_throughput.py``, CPU time) ``GoalEnvBatch(id, 24)`` with ``ResetGoal``
-  under a ``Collector`` ran HandReachThumbsUp at about 5.9k steps/s against 7.4k for raw ``gymnasium.make`` (1.25x
-  slower; 1.19x with 48 envs; 1.15x through ``step_and_maybe_reset``) and HandBlockRotateX at 2.8k against 3.0k
-  (1.06x), where ``SerialEnv(24)`` of ``GymEnv`` ran 1.8k and 1.2k. For gymnasium-robotics' and dcg's MuJoCo envs
-  the reward and success are computed once for the batch rather than once per env (see ``_step_robot_envs``);
+  transforms, collector) is paid once per batch of ``k`` env steps instead of once per env step. For
+  gymnasium-robotics' and dcg's MuJoCo envs the reward and success are computed once for the batch rather than once
+  per env (see ``_step_robot_envs``). For the throughput against raw ``gymnasium.make`` and against a ``SerialEnv``
+  of ``GymEnv`` (``benchmarks/hand_throughput.py``) see ``docs/benchmarks.md``, section "Shadow Hand stepping";
 * the goal: ``desired_goal`` is declared in the *state spec* and read from the step input, and each simulation's
   ``unwrapped.goal`` is set from it before it steps (as gymnasium-robotics envs reward and render ``self.goal``). So a
   :class:`dcg.transforms.ResetGoal` on top of a :class:`GoalEnvBatch`, or of a ``ParallelEnv`` / ``SerialEnv`` of
@@ -32,6 +30,8 @@ from gymnasium import spaces
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, TensorSpec, Unbounded
 from torchrl.envs import EnvBase
+
+from dcg._compat import robot_is_success, robot_simulate_step, tensordict_unchecked
 
 try:  # optional (dcg[robotics]): the batched reward of gymnasium-robotics' MuJoCo envs
     from gymnasium_robotics.envs.robot_env import MujocoRobotEnv
@@ -110,10 +110,9 @@ class GoalEnvBatch(EnvBase):
     ``desired_goal``, all :class:`~gymnasium.spaces.Box`), a ``goal`` attribute on its unwrapped env that its
     ``step`` rewards against (the gymnasium-robotics convention) and a ``compute_reward``. ``_step`` loops over the
     simulations, collecting what they return; each output entry is then made in one numpy array (``np.array`` of
-    the ``k`` rows, cast to float32 for floating entries: 13 us for 24 hand observations where row-by-row writes
-    into an ``np.empty`` buffer take 36 us; between MuJoCo steps the two are within noise) and handed to torch
-    with one ``torch.from_numpy``; the tensordict is built without re-validation, as TorchRL's ``GymLikeEnv`` builds
-    its own. Every step allocates new arrays, so outputs never alias each other.
+    the ``k`` rows, cast to float32 for floating entries) and handed to torch with one ``torch.from_numpy``; the
+    tensordict is built without re-validation, as TorchRL's ``GymLikeEnv`` builds its own. Every step allocates new
+    arrays, so outputs never alias each other.
 
     Entries (batch ``[k]``): every Box of the observation dict (float32 ``observation``, ``achieved_goal``,
     ``desired_goal`` and any other), ``success`` ``[k, 1]`` (bool); after a step ``reward`` ``[k, 1]`` (float32, the
@@ -288,7 +287,7 @@ class GoalEnvBatch(EnvBase):
         """One tensordict of the numpy arrays in ``source`` (one ``torch.from_numpy`` each, no copies)."""
         tensors = {key: torch.from_numpy(value) for key, value in source.items()}
         # TorchRL's own GymLikeEnv builds its outputs the same way: the entries are known to be well-formed
-        out = TensorDict._new_unsafe(tensors, batch_size=self.batch_size, device=_CPU)
+        out = tensordict_unchecked(tensors, self.batch_size, _CPU)
         return out if self.device == _CPU else out.to(self.device)
 
     def _stack(self, observations: Sequence[Mapping[str, np.ndarray]]) -> dict[str, np.ndarray]:
@@ -408,22 +407,19 @@ class GoalEnvBatch(EnvBase):
     def _step_robot_envs(self, actions: np.ndarray) -> tuple:
         """``MujocoRobotEnv.step`` with its reward and success computed once for the batch (same results).
 
-        Upstream's ``step`` per simulation: clip the action (here all ``k`` at once), ``_set_action``,
-        ``_mujoco_step``, ``_step_callback``, ``_get_obs``; then ``_is_success`` and ``compute_reward`` of the achieved
-        goal against ``self.goal`` (which the observation's ``desired_goal`` copies), here on the float64
-        ``[k, goal]`` stacks in one call each, which saves about 10 us per env step on the Shadow Hand.
+        Upstream's ``step`` per simulation: clip the action (here all ``k`` at once), then its simulation part
+        (:func:`dcg._compat.robot_simulate_step`: ``_set_action``, ``_mujoco_step``, ``_step_callback``,
+        ``_get_obs``); then ``_is_success`` and ``compute_reward`` of the achieved goal against ``self.goal`` (which
+        the observation's ``desired_goal`` copies), here on the float64 ``[k, goal]`` stacks in one call each (see
+        ``docs/benchmarks.md``, section "Shadow Hand stepping", for what that saves).
         """
-        observations = []
         space = self.sims[0].action_space  # one class, one id: one action space
-        for sim, action in zip(self.sims, np.clip(actions, space.low, space.high), strict=True):
-            sim._set_action(action)
-            sim._mujoco_step(action)
-            sim._step_callback()
-            observations.append(sim._get_obs())
+        clipped = np.clip(actions, space.low, space.high)
+        observations = [robot_simulate_step(sim, action) for sim, action in zip(self.sims, clipped, strict=True)]
         achieved = np.array([obs["achieved_goal"] for obs in observations])
         desired = np.array([obs["desired_goal"] for obs in observations])
         first = self.unwrapped_sims[0]
-        successes = np.asarray(first._is_success(achieved, desired))
+        successes = np.asarray(robot_is_success(first, achieved, desired))
         rewards = np.asarray(first.compute_reward(achieved, desired, {"is_success": successes}))
         k = self.num_envs
         source = {
@@ -440,7 +436,7 @@ class GoalEnvBatch(EnvBase):
     def _partial_step(self, tensordict: TensorDictBase, actions: np.ndarray, active: np.ndarray) -> TensorDictBase:
         """Step the ``active`` sims only; the others repeat their observation and done flags, with reward 0.
 
-        This is what :meth:`torchrl.envs.EnvBase._skip_tensordict` gives for an env that is not stepped at all.
+        This is what :meth:`torchrl.envs.EnvBase.step` itself returns when a partial step steps none of the envs.
         """
         k, last = self.num_envs, self._last
         source = {key: value.copy() for key, value in last.items()}

@@ -8,28 +8,41 @@ pinned ``gymnasium-robotics==1.4.2`` and ``mujoco==3.11.0`` (``pip install 'dcg[
 * :class:`HandBlockRotateXEnv` (id ``"dcg/HandBlockRotateX-v0"``, 75 steps): in-hand block manipulation whose goal is
   the block's start orientation turned 90 degrees about the world x axis.
 
-What they fix in gymnasium-robotics 1.4.2 (see ``shared/REFERENCE.md`` section 2):
+What they fix in gymnasium-robotics 1.4.2 (file and line references are to that release's
+``gymnasium_robotics/envs/`` package; ``tests/envs/test_hand.py`` tests the fixed behaviour):
 
-* ``relative_control=True`` crashed on the first step (``MujocoHandEnv._set_action`` calls the old mujoco-py API
-  ``data.get_joint_qpos``). :meth:`_set_action` here uses the mujoco API and follows each actuator's transmission
-  (:func:`actuator_position_matrix`); upstream's extra ``+ J0`` for the finger J1 actuators is *not* kept: in this
-  model those actuators drive the joint J1 alone (``actuator_trntype`` is ``mjTRN_JOINT`` for all 20 actuators; J0
-  follows J1 through the limited tendon ``T_*J1c``), so adding J0 about doubled the J1 target: ported as it is to
-  the mujoco API, a zero action curls FFJ0 by 0.86 rad in 50 steps (here: 0.013 rad; the wrist still sags 0.35 rad
-  under gravity, as position actuators with finite gains do when each step re-centres on the sagged pose).
-* ``n_substeps != 20`` failed in the constructor on ``assert round(1/dt) == metadata["render_fps"]``: each instance
-  sets its own ``metadata["render_fps"] = round(1/dt)``.
-* The block's rotation distance ``2*arccos(w_diff)`` lacked ``abs``, so a goal given as ``-q`` (the same rotation)
+* ``relative_control=True`` crashed on the first step: ``MujocoHandEnv._set_action``
+  (``shadow_dexterous_hand/hand_env.py``, lines 42-62) calls the old mujoco-py API ``data.get_joint_qpos`` (line 50).
+  :meth:`_set_action` here uses the mujoco API and follows each actuator's transmission
+  (:func:`actuator_position_matrix`); upstream's extra ``+ J0`` for the finger J1 actuators (lines 53-57) is *not*
+  kept: in this model those actuators drive the joint J1 alone (``assets/hand/shared.xml``: ``robot0:A_FFJ1`` is a
+  ``position`` actuator with ``joint="robot0:FFJ1"``, line 237, and likewise for MF, RF and LF, so
+  ``actuator_trntype`` is ``mjTRN_JOINT`` for all 20 actuators; J0 follows J1 through the limited fixed tendon
+  ``robot0:T_FFJ1c``, line 78, and its MF, RF, LF twins), so adding J0 about doubled the J1 target: ported as it is
+  to the mujoco API, a zero action curls FFJ0 by 0.86 rad in 50 steps (here: 0.013 rad,
+  ``test_zero_relative_action_holds_the_fingers``; the wrist still sags 0.35 rad under gravity, as position
+  actuators with finite gains do when each step re-centres on the sagged pose).
+* ``n_substeps != 20`` failed in the constructor on ``assert int(np.round(1.0 / self.dt)) ==
+  self.metadata["render_fps"]`` (``robot_env.py``, lines 83-85; the class's ``render_fps`` is 25, line 39): each
+  instance sets its own ``metadata["render_fps"] = round(1/dt)``.
+* The block's rotation distance ``2 * np.arccos(np.clip(quat_diff[..., 0], -1.0, 1.0))``
+  (``shadow_dexterous_hand/manipulate.py``, line 112) lacks ``abs``, so a goal given as ``-q`` (the same rotation)
   never counted as reached; :meth:`HandBlockRotateXEnv._goal_distance` uses ``2*arccos(|<q_a, q_b>|)``.
-* ``_sample_goal`` with ``target_rotation='ignore'/'fixed'`` and ``_env_setup`` with an ``initial_qpos`` called the
-  mujoco-py API; both are replaced.
-* ``reset(options=...)`` was ignored: ``options={"goal": g}`` sets the goal here. Setting ``env.unwrapped.goal`` after
-  a reset works as upstream (``step`` reads it), which is what :class:`dcg.transforms.ResetGoal` does on a
+* ``_sample_goal`` with ``target_rotation='ignore'/'fixed'`` (``manipulate.py``, line 269) and ``_env_setup`` with an
+  ``initial_qpos`` (``manipulate.py``, line 151) call the mujoco-py API ``data.get_joint_qpos`` /
+  ``data.set_joint_qpos``; both are replaced.
+* ``reset(options=...)`` was ignored (``MujocoRobotEnv.reset``, ``robot_env.py``, lines 154-186, draws the goal with
+  ``_sample_goal`` whatever the options): ``options={"goal": g}`` sets the goal here. Setting ``env.unwrapped.goal``
+  after a reset works as upstream (``step`` reads it), which is what :class:`dcg.transforms.ResetGoal` does on a
   ``torchrl.envs.GymEnv``.
 
-The observation builders are vectorised (index arrays instead of a Python loop over joint names); they return what
-upstream's do, and at 5 substeps the envs run about 3x (reach, about 7.6k steps/s) and 2x (block, about 3.9k) as
-many steps per second as with upstream's (measured on one busy core).
+The observation builders are vectorised (index arrays instead of a Python loop over joint names) and return what
+upstream's do (``test_observation_matches_upstream``); for the envs' stepping throughput see ``docs/benchmarks.md``,
+section "Shadow Hand stepping".
+
+The gymnasium-robotics hook methods these classes override (``_set_action``, ``_get_obs``, ``_sample_goal``, ...)
+are private names of gymnasium-robotics: :data:`dcg._compat.OVERRIDDEN_HOOKS` lists them and
+``tests/test_compat.py`` checks that gymnasium-robotics still calls them.
 """
 
 from __future__ import annotations
@@ -49,6 +62,7 @@ try:
     from gymnasium_robotics.envs.shadow_dexterous_hand.manipulate_block import MujocoHandBlockEnv as _BlockBase
     from gymnasium_robotics.envs.shadow_dexterous_hand.reach import DEFAULT_INITIAL_QPOS, FINGERTIP_SITE_NAMES
     from gymnasium_robotics.envs.shadow_dexterous_hand.reach import MujocoHandReachEnv as _ReachBase
+    from gymnasium_robotics.utils import mujoco_utils
 except ImportError as _error:  # the robotics extra is not installed: the classes exist, constructing them raises
     _IMPORT_ERROR: ImportError | None = _error
 
@@ -583,7 +597,7 @@ class HandBlockRotateXEnv(_HandFixes, _BlockBase):
         self._object_qvel = slice(model.jnt_dofadr[self._object_joint], model.jnt_dofadr[self._object_joint] + 6)
         self._object_center_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "object:center")
         for name, value in initial_qpos.items():  # upstream calls the mujoco-py API data.set_joint_qpos here
-            self._utils.set_joint_qpos(model, data, name, value)
+            mujoco_utils.set_joint_qpos(model, data, name, value)
         mujoco.mj_forward(model, data)
         self.start_pose = data.qpos[self._object_qpos].copy()
         self.default_goal = np.concatenate([self.start_pose[:3], quat_mul(ROT_X_90, self.start_pose[3:])])

@@ -83,7 +83,10 @@ def _thumbs_up_pose() -> dict[str, float]:
 
 THUMBS_UP_POSE: dict[str, float] = _thumbs_up_pose()
 """Joint angles (rad) of a fist with the thumb out: fingers J3 0, J2 1.45, J1 1.35, J0 1.54, LFJ4 0; thumb THJ4..THJ0
-``(0, 0, 0, 0.5, 0)``; wrist 0 (``shared/REFERENCE.md`` section 2)."""
+``(0, 0, 0, 0.5, 0)``; wrist 0. dcg's choice, within the joint ranges of the HandReach model (gymnasium-robotics
+1.4.2, ``gymnasium_robotics/envs/assets/hand/robot.xml``: ``range="0 1.571"`` for the finger J2, J1 and J0,
+``"-0.524 0.524"`` for THJ1); the hand held in it is pictured in ``docs/hand/reach_targets.png``
+(``make hand-pictures``)."""
 
 
 def _hand_env(env_id: str) -> Any:

@@ -1,20 +1,22 @@
-"""Polyak averaging of target networks in one fused ``torch._foreach_lerp_`` call."""
+"""Polyak averaging of target networks in one fused ``lerp_`` call over all parameters."""
 
 from __future__ import annotations
 
 import torch
 from torchrl.objectives import SoftUpdate
 
+from dcg._compat import foreach_lerp_, soft_update_pairs
+
 __all__ = ["ForeachSoftUpdate"]
 
 
 class ForeachSoftUpdate(SoftUpdate):
-    """:class:`torchrl.objectives.SoftUpdate` whose :meth:`step` is one ``torch._foreach_lerp_`` over all parameters.
+    """:class:`torchrl.objectives.SoftUpdate` whose :meth:`step` is one fused ``lerp_`` over all parameters.
 
     ``target = eps * target + (1 - eps) * source``, as for ``SoftUpdate``. TorchRL's version walks the loss's
     parameter TensorDicts on every call; this one lists the parameter tensors once, at construction, and updates
-    them all in one fused call (about a sixth of the time for HER's 3 x 256 actor and critic). Like ``SoftUpdate``,
-    build it after the loss has been moved to its device.
+    them all in one fused call (:func:`dcg._compat.foreach_lerp_`; see ``docs/benchmarks.md``, section "Training
+    throughput", for what it saves). Like ``SoftUpdate``, build it after the loss has been moved to its device.
 
     Args:
         loss_module (LossModule): a loss with target parameters (``delay_actor`` / ``delay_value``).
@@ -44,12 +46,12 @@ class ForeachSoftUpdate(SoftUpdate):
 
     def init_(self) -> None:
         super().init_()
-        keys = list(self._sources.keys(True, True))
-        self._source_list = [self._sources.get(key).data for key in keys]
-        self._target_list = [self._targets.get(("target_" + key[0], *key[1:])).data for key in keys]
+        pairs = soft_update_pairs(self)
+        self._source_list = [source.data for source, _ in pairs]
+        self._target_list = [target.data for _, target in pairs]
 
     @torch.no_grad()
     def step(self) -> None:
         if not self.initialized:
             raise RuntimeError(f"{type(self).__name__} must be initialised (init_()) before step() is called.")
-        torch._foreach_lerp_(self._target_list, self._source_list, 1 - self.eps)
+        foreach_lerp_(self._target_list, self._source_list, 1 - self.eps)

@@ -9,6 +9,8 @@ from torchrl.envs.utils import step_mdp
 from torchrl.objectives import DDPGLoss
 from torchrl.objectives.utils import distance_loss
 
+from dcg._compat import loss_cache, module_slot_table, priority_weight, reduce_loss
+
 __all__ = ["HERDDPGLoss"]
 
 
@@ -28,20 +30,21 @@ class _ClippedEstimator:
 class _ParameterSwap:
     """Puts a fixed set of tensors into a module's parameter and buffer slots for a ``with`` block, and back.
 
-    What ``TensorDict.to_module`` does, for one module and one set of tensors known in advance: the slots are looked
-    up once, so entering and leaving are a few dict writes. When the tensors already fill the slots (the loss's
-    online networks), entering and leaving do nothing.
+    What ``TensorDict.to_module`` does, for one module and one set of tensors known in advance: the slots
+    (:func:`dcg._compat.module_slot_table`) are looked up once, so entering and leaving are a few dict writes. When
+    the tensors already fill the slots (the loss's online networks), entering and leaving do nothing.
+
+    ``parts`` are ``(prefix, params)`` pairs: the tensors of ``params`` go to the submodule at ``prefix`` (a tuple
+    of submodule names, ``()`` for ``module`` itself), each under its own nested key.
     """
 
-    def __init__(self, module: nn.Module, params: TensorDictBase) -> None:
+    def __init__(self, module: nn.Module, parts: list[tuple[tuple[str, ...], TensorDictBase]]) -> None:
         self.slots = []
-        for key, value in params.items(True, True):
-            key = key if isinstance(key, tuple) else (key,)
-            owner = module
-            for name in key[:-1]:
-                owner = owner._modules[name]
-            table = owner._parameters if key[-1] in owner._parameters else owner._buffers
-            self.slots.append((table, key[-1], value))
+        for prefix, params in parts:
+            for key, value in params.items(True, True):
+                key = (*prefix, *(key if isinstance(key, tuple) else (key,)))
+                owner = module.get_submodule(".".join(key[:-1]))
+                self.slots.append((module_slot_table(owner, key[-1]), key[-1], value))
         self.identity = all(table[name] is value for table, name, value in self.slots)
         self.saved: list[list] = []
 
@@ -127,23 +130,31 @@ class HERDDPGLoss(DDPGLoss):
 
     @value_estimator.setter
     def value_estimator(self, value) -> None:
-        self._value_estimator = value
+        DDPGLoss.value_estimator.fset(self, value)
 
     def _swap(self, name: str) -> _ParameterSwap:
-        # "_cache..." entries are erased with TorchRL's own caches (by .to() and friends): the slots are found again
-        swaps = self.__dict__.setdefault("_cache_swaps", {})
+        # erased with TorchRL's own caches (by .to() and friends): the slots are then found again
+        swaps = loss_cache(self, "swaps")
         if name not in swaps:
-            module, params = {
-                "actor": (self.actor_network, self.actor_network_params),
-                "value": (self.value_network, self.value_network_params),
-                "detached_value": (self.value_network, self._cached_detached_value_params),
-                "target": (self.actor_critic, self._cached_target_params),
-            }[name]
-            swaps[name] = _ParameterSwap(module, params)
+            if name == "actor":
+                module, parts = self.actor_network, [((), self.actor_network_params)]
+            elif name == "value":
+                module, parts = self.value_network, [((), self.value_network_params)]
+            elif name == "detached_value":  # the critic's parameters, detached (views of the same data)
+                module, parts = self.value_network, [((), self.value_network_params.detach())]
+            elif name == "target":  # the target actor, then critic: submodules "module.0" and "module.1"
+                module = self.actor_critic
+                parts = [
+                    (("module", "0"), self.target_actor_network_params),
+                    (("module", "1"), self.target_value_network_params),
+                ]
+            else:
+                raise KeyError(name)
+            swaps[name] = _ParameterSwap(module, parts)
         return swaps[name]
 
     def loss_value(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
-        weights = self._maybe_get_priority_weight(tensordict)
+        weights = priority_weight(self, tensordict)
         td = tensordict.select(*self.value_network.in_keys, strict=False).detach()
         with self._swap("value"):
             self.value_network(td)
@@ -163,7 +174,7 @@ class HERDDPGLoss(DDPGLoss):
                 "target_value_max": target_value.max(),
                 "pred_value_max": pred_val.max(),
             }
-        return self._reduce_loss(loss_value, tensordict=tensordict, weights=weights), metadata
+        return reduce_loss(self, loss_value, tensordict=tensordict, weights=weights), metadata
 
     def loss_actor(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         td = tensordict.select(*self.actor_in_keys, *self.value_exclusive_keys, strict=False).detach()

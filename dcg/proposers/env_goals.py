@@ -9,6 +9,7 @@ import gymnasium
 import numpy as np
 import torch
 
+from dcg._compat import robot_sample_goal, samples_goals
 from dcg.proposers.proposer import GoalProposer
 
 __all__ = ["EnvGoalProposer"]
@@ -62,7 +63,7 @@ class EnvGoalProposer(GoalProposer):
         else:
             raise TypeError(f"env must be a gymnasium id or a factory, got {env!r}.")
         self.sim = sim.unwrapped
-        if not callable(getattr(self.sim, "_sample_goal", None)):
+        if not samples_goals(self.sim):
             raise TypeError(f"env {env!r} has no _sample_goal method (a gymnasium-robotics style GoalEnv).")
         space = sim.observation_space["desired_goal"]
         super().__init__(int(np.prod(space.shape)), seed=seed, device=device)
@@ -70,5 +71,5 @@ class EnvGoalProposer(GoalProposer):
 
     def _propose(self, n: int) -> torch.Tensor:
         self.sim.np_random = np.random.default_rng(int(torch.randint(2**62, (1,), generator=self.generator)))
-        goals = np.stack([np.asarray(self.sim._sample_goal(), dtype=np.float32).reshape(-1) for _ in range(n)])
+        goals = np.stack([np.asarray(robot_sample_goal(self.sim), dtype=np.float32).reshape(-1) for _ in range(n)])
         return torch.from_numpy(goals)

@@ -9,6 +9,8 @@ import torch
 from tensordict import TensorDictBase, is_tensor_collection
 from torchrl.data import LazyTensorStorage
 
+from dcg._compat import apply_unchecked, set_storage_tensors, storage_tensors
+
 __all__ = ["IndexSelectStorage"]
 
 
@@ -18,19 +20,19 @@ class IndexSelectStorage(LazyTensorStorage):
     A replay buffer's sample is mostly a gather of a few hundred random rows from a large storage, and on CPU two
     things make ``LazyTensorStorage``'s gather slow:
 
-    * ``LazyTensorStorage.get(index)`` indexes its TensorDict, ``tensor[index]`` per entry, and advanced indexing
-      with a long tensor is several times slower than ``index_select`` for rows of more than a few values (a
-      256-row gather from a 1M-row ``[N, 63]`` tensor: about 88 against 19 us). This storage takes the
-      ``index_select`` path for what samplers hand it, a 1-D long tensor of rows within the stored length, when every
-      entry is a tensor; any other index (slices, negative or out-of-range rows, masks) or non-tensor content goes
-      through ``LazyTensorStorage.get`` unchanged, with its errors.
+    * ``LazyTensorStorage.get(index)`` indexes its TensorDict, ``tensor[index]`` per entry, and on CPU advanced
+      indexing with a long tensor is slower than ``index_select`` for rows of more than a few values (see
+      ``docs/benchmarks.md``, section "HER sampling"). This storage takes the ``index_select`` path for what samplers
+      hand it, a 1-D long tensor of rows within the stored length, when every entry is a tensor; any other index
+      (slices, negative or out-of-range rows, masks) or non-tensor content goes through ``LazyTensorStorage.get``
+      unchanged, with its errors.
     * ``LazyTensorStorage`` allocates one tensor per entry, so a row of ``observation``, ``action``,
       ``("next", "observation")``, ... lies in as many places in memory, and each is a cache miss in a storage far
       larger than the cache. With ``packed=True`` (the default) the entries of one dtype are column blocks of one
       ``[*batch, features]`` tensor, so a row's floats are contiguous and a sampled row is fetched from memory once
-      (a 256-row gather of a HandReach transition from 1M rows: about 110 against 40 us). The entries are views
-      of those tensors: writing, ``state_dict`` / ``load_state_dict`` and ``dumps`` / ``loads`` are
-      ``LazyTensorStorage``'s, and a storage filled from a state dict or a dump is packed again.
+      (see ``docs/benchmarks.md``, section "HER sampling", for the gather times). The entries are views of those
+      tensors: writing, ``state_dict`` / ``load_state_dict`` and ``dumps`` / ``loads`` are ``LazyTensorStorage``'s,
+      and a storage filled from a state dict or a dump is packed again.
 
     The result of :meth:`get` is the same TensorDict as ``LazyTensorStorage``'s, freshly allocated and contiguous.
 
@@ -53,7 +55,8 @@ class IndexSelectStorage(LazyTensorStorage):
         >>> rows = torch.tensor([5, 0, 99, 5])
         >>> bool((fast.get(rows) == plain.get(rows)).all())
         True
-        >>> fast._storage["obs"].stride()  # a column block of one [1000, 6] tensor
+        >>> from dcg._compat import storage_tensors
+        >>> storage_tensors(fast)["obs"].stride()  # a column block of one [1000, 6] tensor
         (6, 1)
         >>> buffer = TensorDictReplayBuffer(storage=IndexSelectStorage(1000), batch_size=8)
         >>> _ = buffer.extend(data)
@@ -77,7 +80,7 @@ class IndexSelectStorage(LazyTensorStorage):
 
     def _pack(self, copy: bool) -> None:
         """Replace the storage's entries by column blocks of one tensor per dtype (with their content if ``copy``)."""
-        storage = self._storage
+        storage = storage_tensors(self)
         if self.consolidated or not (self.packed and is_tensor_collection(storage) and self._all_tensors(storage)):
             return  # consolidated=True asked for tensordict's own single-storage layout: keep it
         batch = storage.batch_size
@@ -103,9 +106,10 @@ class IndexSelectStorage(LazyTensorStorage):
             if copy:
                 view.copy_(t)
             out.set(key, view)
-        self._storage = out
+        set_storage_tensors(self, out)
 
     def _init_standard(self, data: Any) -> None:
+        # upstream's hook (dcg._compat.OVERRIDDEN_HOOKS): it allocates the storage at the first write
         super()._init_standard(data)
         self._pack(copy=False)
 
@@ -116,7 +120,7 @@ class IndexSelectStorage(LazyTensorStorage):
             self._pack(copy=True)
 
     def get(self, index: Any) -> Any:
-        storage = self._storage
+        storage = storage_tensors(self)
         if (
             isinstance(index, torch.Tensor)
             and index.ndim == 1
@@ -129,10 +133,9 @@ class IndexSelectStorage(LazyTensorStorage):
             if index.numel() == 0:
                 return super().get(index)
             low, high = torch.aminmax(index)
-            if int(low) >= 0 and int(high) < self._len_along_dim0:
-                return storage._fast_apply(
-                    lambda t: t.index_select(0, index),
-                    batch_size=[len(index), *storage.batch_size[1:]],
-                    propagate_lock=False,
+            stored = len(self) if self.ndim == 1 else self.shape[0]  # the rows written, along the first dimension
+            if int(low) >= 0 and int(high) < stored:
+                return apply_unchecked(
+                    storage, lambda t: t.index_select(0, index), [len(index), *storage.batch_size[1:]]
                 )
         return super().get(index)

@@ -12,8 +12,8 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey, unravel_key
 from torchrl.data import Categorical, Composite, TensorSpec
 from torchrl.envs import GymWrapper, Transform
-from torchrl.envs.transforms.utils import _get_reset
 
+from dcg._compat import reset_mask
 from dcg.proposers.proposer import GoalProposer
 
 __all__ = ["ResetGoal"]
@@ -27,19 +27,26 @@ class ResetGoal(Transform):
     """Sets the desired goal of every episode from a :class:`~dcg.proposers.GoalProposer`, at every (partial) reset.
 
     Modelled on TorchRL's :class:`~torchrl.envs.transforms.TargetReturn`. At each reset the transform asks the
-    proposer for exactly as many goals as envs are being reset (``proposer.propose(k)``; the ``"_reset"`` mask of
+    proposer for exactly as many goals as envs are being reset (``proposer.propose(k)``; the ``reset_key`` mask of
     collectors, :class:`~torchrl.envs.SerialEnv` and :class:`~torchrl.envs.ParallelEnv` selects them) and writes
     them into the reset output's goal entry; the other envs keep their goal. During steps it copies the step input's
     goal into the ``"next"`` tensordict, so the goal stays constant within an episode and the transform holds no
-    per-env state (it works on top of batched envs).
+    per-env state (it works on top of batched envs). Like ``TargetReturn`` it only acts inside an env: called on
+    data (a replay buffer's sample, a module's input) it raises, as there is no reset to propose goals at.
+
+    Keys: :attr:`in_keys` are the goal entry (read from the step input) and, with ``reward_fn``, the achieved-goal
+    entry (read from ``"next"``); :attr:`out_keys` are the goal entry and, with ``reward_fn``, the reward and
+    success entries.
 
     How the base env learns the goal:
 
-    - dcg's grid envs (and any env declaring the goal in its ``state_spec``) read it from the step input, also
-      inside :class:`~torchrl.envs.SerialEnv` / :class:`~torchrl.envs.ParallelEnv`;
-    - a local, non-vectorised :class:`~torchrl.envs.GymEnv` / :class:`~torchrl.envs.GymWrapper` base env gets
-      ``env.unwrapped.goal`` set (as numpy) at reset, so a gymnasium GoalEnv that computes its reward from
-      ``self.goal`` (gymnasium-robotics Hand and Fetch envs) rewards the injected goal;
+    - dcg's grid envs, :class:`dcg.envs.GoalEnvBatch` (and any env declaring the goal in its ``state_spec``) read it
+      from the step input, also inside :class:`~torchrl.envs.SerialEnv` / :class:`~torchrl.envs.ParallelEnv`: the
+      env, not the transform, tells its simulations;
+    - a local, non-vectorised :class:`~torchrl.envs.GymEnv` / :class:`~torchrl.envs.GymWrapper` base env cannot read
+      the goal from its step input, so the transform sets ``env.unwrapped.goal`` (as numpy) at reset, through
+      TorchRL's attribute forwarding to the wrapped gymnasium env: a gymnasium GoalEnv that computes its reward from
+      ``self.goal`` (gymnasium-robotics Hand and Fetch envs) then rewards the injected goal;
     - otherwise (e.g. ``ParallelEnv(GymEnv)``) pass ``reward_fn``: the reward and success are then recomputed from
       ``("next", achieved_goal_key)`` and the goal at every step, which is right whatever the worker envs think.
 
@@ -62,6 +69,8 @@ class ResetGoal(Transform):
             own reward and success are kept; note that the *reset* output's success entry is then the env's, computed
             for the goal it sampled itself (step outputs are right for envs that read the goal). Pass the env's own
             reward (e.g. ``ResetGoal(proposer, reward_fn=CrossGrid().reward_fn)``) to have it right as well.
+        reset_key (NestedKey, optional): the partial-reset entry. Default: the parent env's only reset key, or
+            ``"_reset"`` among several (an error otherwise), and ``"_reset"`` without a parent.
 
     Examples:
         >>> import torch
@@ -70,6 +79,8 @@ class ResetGoal(Transform):
         >>> from dcg.proposers import UniformGoalProposer
         >>> from dcg.transforms import ResetGoal
         >>> env = TransformedEnv(CrossGrid(batch_size=4), ResetGoal(UniformGoalProposer(-1, 1, goal_dim=2, seed=0)))
+        >>> env.transform.in_keys, env.transform.out_keys
+        (['desired_goal'], ['desired_goal'])
         >>> rollout = env.rollout(5)
         >>> rollout.shape
         torch.Size([4, 5])
@@ -81,6 +92,13 @@ class ResetGoal(Transform):
         >>> td = env.reset(td)  # a partial reset: new goals for envs 0 and 3 only
         >>> (td["desired_goal"] != goals).all(-1).tolist()
         [True, False, False, True]
+
+        Outside an env, on data, there is no reset to act at:
+
+        >>> env.transform(td)  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+            ...
+        NotImplementedError: ResetGoal only acts at reset inside an env ...
     """
 
     def __init__(
@@ -92,23 +110,34 @@ class ResetGoal(Transform):
         success_key: NestedKey = "success",
         reward_key: NestedKey = "reward",
         reward_fn: RewardFn | None = None,
+        reset_key: NestedKey | None = None,
     ) -> None:
         if not callable(getattr(proposer, "propose", None)):
             raise TypeError(f"proposer must be a GoalProposer (with a propose(n) method), got {proposer!r}.")
         if reward_fn is not None and not callable(reward_fn):
             raise TypeError(f"reward_fn must be a callable (achieved, desired) -> reward, got {reward_fn!r}.")
-        super().__init__()
+        goal_key, achieved_goal_key = unravel_key(goal_key), unravel_key(achieved_goal_key)
+        success_key, reward_key = unravel_key(success_key), unravel_key(reward_key)
+        in_keys, out_keys = [goal_key], [goal_key]
+        if reward_fn is not None:
+            in_keys.append(achieved_goal_key)
+            out_keys += [reward_key, success_key]
+        super().__init__(in_keys=in_keys, out_keys=out_keys)
         self.proposer = proposer
-        self.goal_key = unravel_key(goal_key)
-        self.achieved_goal_key = unravel_key(achieved_goal_key)
-        self.success_key = unravel_key(success_key)
-        self.reward_key = unravel_key(reward_key)
+        self.goal_key = goal_key
+        self.achieved_goal_key = achieved_goal_key
+        self.success_key = success_key
+        self.reward_key = reward_key
         self.reward_fn = reward_fn
+        self.reset_key = reset_key
 
     # -- helpers --------------------------------------------------------------------------------------------------
     @property
     def reset_key(self) -> NestedKey:
-        """The partial-reset key of the parent env (``"_reset"`` without a parent)."""
+        """The partial-reset key: the one given, else the parent env's (``"_reset"`` without a parent)."""
+        reset_key = self.__dict__.get("_reset_key", None)
+        if reset_key is not None:
+            return reset_key
         parent = self.parent
         if parent is None:
             return "_reset"
@@ -117,7 +146,13 @@ class ResetGoal(Transform):
             return reset_keys[0]
         if "_reset" in reset_keys:
             return "_reset"
-        raise RuntimeError(f"{type(self).__name__}: cannot choose among the reset keys {reset_keys} of {parent}.")
+        raise RuntimeError(
+            f"{type(self).__name__}: cannot choose among the reset keys {reset_keys} of {parent}; pass reset_key."
+        )
+
+    @reset_key.setter
+    def reset_key(self, value: NestedKey | None) -> None:
+        self._reset_key = None if value is None else unravel_key(value)
 
     def _goal_shape(self, tensordict: TensorDictBase, goal: torch.Tensor | None) -> tuple[int, ...]:
         parent = self.parent
@@ -156,15 +191,23 @@ class ResetGoal(Transform):
         return value.reshape(shape)
 
     def _local_gym_env(self) -> Any | None:
+        """The unwrapped gymnasium env of a local, non-vectorised ``GymEnv`` / ``GymWrapper`` base env, else ``None``.
+
+        ``base_env.unwrapped`` is TorchRL's documented forwarding of attributes to the wrapped env (``_EnvWrapper``:
+        ``env.custom_attribute`` is ``env._env.custom_attribute``), so no private attribute is read. Such an env
+        cannot be told the goal through its step input (TorchRL's ``GymWrapper`` steps the gymnasium env with the
+        action only), which is why the transform, and not the env, sets it.
+        """
         parent = self.parent
         if parent is None:
             return None
         base_env = parent.base_env
         if isinstance(base_env, GymWrapper) and base_env.batch_size == torch.Size([]):
-            return base_env._env.unwrapped
+            return base_env.unwrapped
         return None
 
     def _tell_gym_env(self, goal: torch.Tensor) -> None:
+        """Set the goal of a local gymnasium base env (:meth:`_local_gym_env`) to ``goal``, in its own dtype."""
         unwrapped = self._local_gym_env()
         if unwrapped is None:
             return
@@ -178,7 +221,7 @@ class ResetGoal(Transform):
     # -- reset ----------------------------------------------------------------------------------------------------
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         batch_size = tensordict_reset.batch_size
-        mask = _get_reset(self.reset_key, tensordict).reshape(batch_size).to(tensordict_reset.device)
+        mask = reset_mask(self.reset_key, tensordict).reshape(batch_size).to(tensordict_reset.device)
         k = int(mask.sum())
         if k == 0:
             return tensordict_reset
@@ -242,8 +285,18 @@ class ResetGoal(Transform):
         return next_tensordict
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        """Outside an env (a replay buffer, a module) the transform passes data through unchanged."""
-        return tensordict
+        """Raises: the transform only acts at the resets of an env (as TorchRL's ``TargetReturn``).
+
+        Raises:
+            NotImplementedError: always; put the transform in a ``TransformedEnv``, not in a replay buffer or a
+                module (the goals of stored data are already in it).
+        """
+        name = type(self).__name__
+        raise NotImplementedError(
+            f"{name} only acts at reset inside an env (TransformedEnv(env, {name}(...))): it proposes the goals of "
+            "new episodes and cannot be called on data (a replay buffer's sample, a module's input), whose goals are "
+            "already set."
+        )
 
     # -- specs ----------------------------------------------------------------------------------------------------
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:

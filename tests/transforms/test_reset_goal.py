@@ -213,11 +213,10 @@ def test_transform_no_env() -> None:
     nxt = t._step(out, TensorDict(achieved_goal=torch.zeros(4, 2), reward=torch.zeros(4, 1), batch_size=[4]))
     assert torch.equal(nxt["desired_goal"], out["desired_goal"])
     assert torch.equal(nxt["reward"], REWARD(torch.zeros(4, 2), out["desired_goal"]))
-    # called on data, the transform passes it through unchanged
+    # called on data, the transform raises, as TorchRL's TargetReturn does: it only acts at reset inside an env
     data = TensorDict(desired_goal=torch.ones(3, 2), observation=torch.zeros(3, 8), batch_size=[3])
-    expected = data.clone()
-    assert t(data) is data
-    assert (data == expected).all()
+    with pytest.raises(NotImplementedError, match="only acts at reset inside an env"):
+        t(data)
     # a single env without batch dimensions
     single = t._reset(TensorDict(batch_size=[]), TensorDict(desired_goal=torch.zeros(2), batch_size=[]))
     assert torch.equal(single["desired_goal"], proposer.calls[-1][0])
@@ -240,18 +239,17 @@ def test_transform_compose() -> None:
     check_rollout(rollout, proposer)
 
 
-def test_transform_in_replay_buffer_passes_data_through() -> None:
+def test_transform_in_replay_buffer_raises() -> None:
     proposer = RecordingProposer()
     env = TransformedEnv(CrossGrid(batch_size=4, seed=0), ResetGoal(proposer))
     data = env.rollout(5).reshape(-1)
     calls = len(proposer.calls)
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100), transform=ResetGoal(proposer), batch_size=8)
-    rb.extend(data)
-    sample = rb.sample()
-    index = sample["index"]
-    assert (sample.exclude("index") == data[index]).all()
+    rb.extend(data)  # writing goes through the transform's inverse, which leaves the data as it is
+    assert (rb.storage.get(torch.arange(len(data))).exclude("index") == data).all()
+    with pytest.raises(NotImplementedError, match="only acts at reset inside an env"):
+        rb.sample()  # a sample has no reset: the stored goals are the data's
     assert len(proposer.calls) == calls  # no goal was proposed
-    assert (rb[:].exclude("index") == data).all()
 
 
 class GoalSeeker(nn.Module):
@@ -269,10 +267,11 @@ def test_transform_model() -> None:
     # the policy acted on the injected goals, and reached the far ones' direction
     assert torch.equal(rollout["action"], GoalSeeker()(rollout["observation"], rollout["desired_goal"]))
     assert bool((rollout["next", "achieved_goal"][1::2, -1, 0] > 0.01).all())
-    # in a module, the transform is a pass-through
+    # in a module, the transform raises: it only acts at reset inside an env
     td = env.reset()
     model = nn.Sequential(ResetGoal(proposer), policy)
-    assert torch.equal(model(td.clone())["action"], policy(td.clone())["action"])
+    with pytest.raises(NotImplementedError, match="only acts at reset inside an env"):
+        model(td.clone())
 
 
 # -- collector ------------------------------------------------------------------------------------------------------
@@ -460,3 +459,28 @@ def test_env_state_dict_checkpoints_the_proposer() -> None:
     other = TransformedEnv(CrossGrid(batch_size=4), ResetGoal(UniformGoalProposer(-1, 1, goal_dim=2, seed=9)))
     other.load_state_dict(state)
     assert torch.equal(other.reset()["desired_goal"], expected)
+
+
+def test_declared_keys_and_reset_key() -> None:
+    plain = ResetGoal(RecordingProposer())
+    assert plain.in_keys == plain.out_keys == ["desired_goal"]
+    t = ResetGoal(RecordingProposer(), goal_key=("goal", "desired"), reward_fn=REWARD)
+    assert t.in_keys == [("goal", "desired"), "achieved_goal"]
+    assert t.out_keys == [("goal", "desired"), "reward", "success"]
+    assert plain.reset_key == "_reset"  # no parent
+    env = TransformedEnv(CrossGrid(batch_size=4, seed=0), ResetGoal(RecordingProposer(), reset_key="_reset"))
+    assert env.transform.reset_key == "_reset"
+    td = env.reset()
+    before = td["desired_goal"].clone()
+    td["_reset"] = torch.tensor([[False], [True], [False], [False]])
+    td = env.reset(td)
+    assert (td["desired_goal"] != before).any(-1).tolist() == [False, True, False, False]
+    # a given key is the one read: "_my_reset" (env 0 only), not "_reset" (all envs)
+    custom = ResetGoal(RecordingProposer(), reset_key="_my_reset")
+    out = custom._reset(
+        TensorDict(
+            _my_reset=torch.tensor([[True], [False]]), _reset=torch.ones(2, 1, dtype=torch.bool), batch_size=[2]
+        ),
+        TensorDict(desired_goal=torch.zeros(2, 2), batch_size=[2]),
+    )
+    assert len(custom.proposer.calls[-1]) == 1 and bool((out["desired_goal"][1] == 0).all())
