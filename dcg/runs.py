@@ -8,16 +8,31 @@ long each method took to reach 50% and 90% target coverage (mean and 95% confide
 from __future__ import annotations
 
 import csv
+import math
 import re
 from collections import defaultdict
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Literal, NamedTuple
 
 import torch
+from scipy import stats
 
 from dcg.plotting import mean_ci, steps_to_threshold
 
-__all__ = ["Runs", "complete_runs", "coverage_table", "curriculum_distance", "curves", "load_runs"]
+__all__ = [
+    "Comparison",
+    "Runs",
+    "area_under_curve",
+    "compare_seeds",
+    "complete_runs",
+    "coverage_table",
+    "curriculum_distance",
+    "curves",
+    "final_value",
+    "load_runs",
+    "seeds_to_decide",
+]
 
 Runs = dict[str, list[dict[str, torch.Tensor]]]
 """``runs[method]``: one dict per seed, column name -> float tensor over the run's evaluations."""
@@ -182,3 +197,149 @@ def curriculum_distance(
             d = diff[keep].norm(dim=-1) if distance is None else distance(goals[keep][:, None], targets[None])
             out[c] = d.min(-1).values.median()
     return out
+
+
+# -- verdicts over seeds ------------------------------------------------------------------------------------------
+def area_under_curve(x: torch.Tensor, y: torch.Tensor) -> float:
+    """The normalised area under a curve, ``trapezoid(y, x) / (x[-1] - x[0])``: the curve's mean height over its
+    span (for a coverage curve, a number in ``[0, 1]`` that rewards getting there early).
+
+    Examples:
+        >>> import torch
+        >>> area_under_curve(torch.tensor([0.0, 1.0, 2.0]), torch.tensor([0.0, 1.0, 1.0]))
+        0.75
+    """
+    x, y = torch.as_tensor(x, dtype=torch.float64), torch.as_tensor(y, dtype=torch.float64)
+    if x.ndim != 1 or x.shape != y.shape or len(x) < 2:
+        raise ValueError(f"x and y must be 1-D of the same length >= 2, got {tuple(x.shape)} and {tuple(y.shape)}.")
+    return float(torch.trapezoid(y, x) / (x[-1] - x[0]))
+
+
+def final_value(y: torch.Tensor, last: int = 1) -> float:
+    """The mean of the last ``last`` values of a curve (``last=1``: the final value).
+
+    Examples:
+        >>> import torch
+        >>> final_value(torch.tensor([0.0, 0.5, 1.0]), last=2)
+        0.75
+    """
+    if not isinstance(last, int) or isinstance(last, bool) or last < 1:
+        raise ValueError(f"last must be an int >= 1, got {last!r}.")
+    return float(torch.as_tensor(y, dtype=torch.float64)[-last:].mean())
+
+
+class Comparison(NamedTuple):
+    """The outcome of :func:`compare_seeds`: per-seed summaries of two methods and the test between them."""
+
+    mean_a: float
+    ci_a: float
+    mean_b: float
+    ci_b: float
+    n_a: int
+    n_b: int
+    test: str
+    p: float
+    verdict: str
+    """``"reproduced"``, ``"contradicted"`` or ``"not decided"``."""
+    seeds_needed: float
+    """Seeds per method at which the observed difference would be significant with 80 % power
+    (:func:`seeds_to_decide`; ``inf``: no difference seen; ``nan``: already decided)."""
+
+
+def seeds_to_decide(
+    a: Sequence[float], b: Sequence[float], *, alpha: float = 0.05, power: float = 0.8, test: str = "welch"
+) -> float:
+    """Seeds per method at which a two-sided test at ``alpha`` detects the observed difference with ``power``.
+
+    The observed standardised difference ``d`` (Cohen's d, pooled standard deviation) is taken as the true one; the
+    power of the two-sample t-test at ``n`` seeds per method is ``P(|T| > t_{1-alpha/2})`` with ``T`` noncentral t
+    (``2n - 2`` degrees of freedom, noncentrality ``d sqrt(n / 2)``). For ``test="mannwhitney"`` ``n`` is also at
+    least the smallest sample at which the exact test can reach ``alpha`` at all (4 seeds at 0.05). ``inf`` when
+    the means are equal or more than 1,000 seeds would be needed.
+
+    Examples:
+        >>> seeds_to_decide([0.0, 1.0, 2.0], [1.0, 2.0, 3.0])
+        17
+    """
+    a_t, b_t = torch.as_tensor(a, dtype=torch.float64), torch.as_tensor(b, dtype=torch.float64)
+    diff = abs(float(a_t.mean() - b_t.mean()))
+    dof = len(a_t) + len(b_t) - 2
+    pooled = math.sqrt((float(a_t.var()) * (len(a_t) - 1) + float(b_t.var()) * (len(b_t) - 1)) / dof)
+    if diff == 0:
+        return math.inf
+    smallest = 2
+    if test == "mannwhitney":
+        while 2 / math.comb(2 * smallest, smallest) >= alpha:  # the exact test's smallest two-sided p
+            smallest += 1
+    if pooled == 0:
+        return smallest
+    d = diff / pooled
+    for n in range(smallest, 1001):
+        critical = stats.t.ppf(1 - alpha / 2, 2 * n - 2)
+        noncentral = stats.nct(2 * n - 2, d * math.sqrt(n / 2))
+        if noncentral.sf(critical) + noncentral.cdf(-critical) >= power:
+            return n
+    return math.inf
+
+
+def compare_seeds(
+    a: Sequence[float],
+    b: Sequence[float],
+    *,
+    claim: Literal["greater", "less", "equal"] = "greater",
+    test: Literal["welch", "mannwhitney"] = "welch",
+    alpha: float = 0.05,
+) -> Comparison:
+    """A verdict on the claim "method a is ``claim`` than method b" from one value per seed of each.
+
+    The test is two-sided: Welch's t-test (unequal variances) or the Mann-Whitney U test. With ``p < alpha`` the
+    claim is ``"reproduced"`` if the difference points the claimed way and ``"contradicted"`` if it points the
+    other way (for ``claim="equal"`` a significant difference contradicts it); otherwise it is ``"not decided"``
+    (a claim of no difference is never reproduced by a test that fails to reject). Two sets of identical constant
+    values have ``p = 1``; two different constants ``p = 0``.
+
+    Args:
+        a, b (sequence of float): one value per seed (e.g. :func:`area_under_curve` of each seed's curve).
+
+    Keyword Args:
+        claim (str): ``"greater"`` (a > b), ``"less"`` (a < b) or ``"equal"``. Default ``"greater"``.
+        test (str): ``"welch"`` or ``"mannwhitney"``. Default ``"welch"``.
+        alpha (float): the significance level. Default ``0.05``.
+
+    Returns:
+        a :class:`Comparison` (means with 95 % CI half-widths, p, verdict, seeds that would decide it).
+
+    Examples:
+        >>> c = compare_seeds([0.9, 0.8, 0.95, 0.85, 0.9], [0.1, 0.3, 0.2, 0.0, 0.2])
+        >>> c.verdict, round(c.p, 6) < 0.05
+        ('reproduced', True)
+        >>> compare_seeds([0.5, 0.6, 0.4], [0.55, 0.45, 0.5]).verdict
+        'not decided'
+    """
+    if claim not in ("greater", "less", "equal"):
+        raise ValueError(f"claim must be 'greater', 'less' or 'equal', got {claim!r}.")
+    if test not in ("welch", "mannwhitney"):
+        raise ValueError(f"test must be 'welch' or 'mannwhitney', got {test!r}.")
+    if not 0 < alpha < 1:
+        raise ValueError(f"alpha must be in (0, 1), got {alpha!r}.")
+    a_t, b_t = torch.as_tensor(a, dtype=torch.float64), torch.as_tensor(b, dtype=torch.float64)
+    for name, t in (("a", a_t), ("b", b_t)):
+        if t.ndim != 1 or len(t) < 2 or not bool(torch.isfinite(t).all()):
+            raise ValueError(f"{name} must hold at least 2 finite values (one per seed), got {t.tolist()}.")
+    diff = float(a_t.mean() - b_t.mean())
+    if float(a_t.var()) == 0 and float(b_t.var()) == 0:
+        p = 1.0 if diff == 0 else 0.0
+    elif test == "welch":
+        p = float(stats.ttest_ind(a_t.numpy(), b_t.numpy(), equal_var=False).pvalue)
+    else:
+        p = float(stats.mannwhitneyu(a_t.numpy(), b_t.numpy(), alternative="two-sided").pvalue)
+    if p < alpha:
+        claimed = {"greater": diff > 0, "less": diff < 0, "equal": False}[claim]
+        verdict = "reproduced" if claimed else "contradicted"
+        needed = math.nan
+    else:
+        verdict, needed = "not decided", seeds_to_decide(a_t, b_t, alpha=alpha, test=test)
+    (mean_a, ci_a), (mean_b, ci_b) = mean_ci(a_t), mean_ci(b_t)
+    return Comparison(
+        float(mean_a), float(ci_a), float(mean_b), float(ci_b), len(a_t), len(b_t), test, p, verdict, needed
+    )

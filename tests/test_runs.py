@@ -1,9 +1,20 @@
 """dcg.runs: loading a sweep's metrics and the coverage table."""
 
+import math
+
 import pytest
 import torch
 
-from dcg.runs import complete_runs, coverage_table, curves, load_runs
+from dcg.runs import (
+    area_under_curve,
+    compare_seeds,
+    complete_runs,
+    coverage_table,
+    curves,
+    final_value,
+    load_runs,
+    seeds_to_decide,
+)
 
 
 def write_run(root, name, rows):
@@ -41,3 +52,60 @@ def test_load_order_complete_and_table(tmp_path):
     assert "mean over its last 2 evaluations, up to 3 iterations" in lines[-1]
     with pytest.raises(ValueError, match="last must be an int >= 1"):
         coverage_table(runs, last=0)
+
+
+# -- verdicts ------------------------------------------------------------------------------------------------------
+def test_welch_against_a_hand_computed_case():
+    """a = 1, 2, 3 and b = 4, 5, 6: t = -3 / sqrt(1/3 + 1/3) = -3.674 with 4 Welch degrees of freedom, p = 0.0213."""
+    c = compare_seeds([1.0, 2.0, 3.0], [4.0, 5.0, 6.0], claim="less")
+    assert c.p == pytest.approx(0.02131, abs=2e-5)
+    assert c.verdict == "reproduced" and math.isnan(c.seeds_needed)
+    assert (c.mean_a, c.mean_b, c.n_a, c.n_b) == (2.0, 5.0, 3, 3)
+    assert c.ci_a == pytest.approx(4.303 * 1 / math.sqrt(3), abs=1e-3)  # t_{0.975, 2} * s / sqrt(n)
+    assert compare_seeds([1.0, 2.0, 3.0], [4.0, 5.0, 6.0], claim="greater").verdict == "contradicted"
+    assert compare_seeds([1.0, 2.0, 3.0], [4.0, 5.0, 6.0], claim="equal").verdict == "contradicted"
+
+
+def test_mann_whitney_against_the_exact_distribution():
+    """Three against three, fully separated: U = 0, and 2 of the C(6, 3) = 20 orderings are as extreme: p = 0.1."""
+    c = compare_seeds([1.0, 2.0, 3.0], [4.0, 5.0, 6.0], claim="less", test="mannwhitney")
+    assert c.p == pytest.approx(0.1)
+    assert c.verdict == "not decided" and c.seeds_needed == 4
+    separated = compare_seeds([10.0, 11, 12, 13, 14], [1.0, 2, 3, 4, 5], test="mannwhitney")  # 2 / C(10, 5)
+    assert separated.p == pytest.approx(2 / 252) and separated.verdict == "reproduced"
+
+
+def test_constant_values_and_bad_input():
+    zeros = [0.0, 0.0, 0.0]
+    same = compare_seeds(zeros, zeros)
+    assert same.p == 1.0 and same.verdict == "not decided" and same.seeds_needed == math.inf
+    apart = compare_seeds([1.0, 1.0], zeros)
+    assert apart.p == 0.0 and apart.verdict == "reproduced"
+    with pytest.raises(ValueError, match="claim"):
+        compare_seeds(zeros, zeros, claim="better")
+    with pytest.raises(ValueError, match="test"):
+        compare_seeds(zeros, zeros, test="ks")
+    with pytest.raises(ValueError, match="a must hold at least 2"):
+        compare_seeds([1.0], zeros)
+    with pytest.raises(ValueError, match="b must hold at least 2"):
+        compare_seeds(zeros, [0.0, float("nan")])
+
+
+def test_seeds_to_decide_matches_the_textbook_power_table():
+    """A two-sided two-sample t-test at 0.05 needs 17 per group for 80 % power at d = 1 and 64 at d = 0.5 (Cohen's
+    table); the exact Mann-Whitney test never reaches p < 0.05 with 3 per group."""
+    assert seeds_to_decide([0.0, 1.0, 2.0], [1.0, 2.0, 3.0]) == 17
+    assert seeds_to_decide([0.0, 1.0, 2.0], [0.5, 1.5, 2.5]) == 64
+    assert seeds_to_decide([1.0, 2.0, 3.0], [4.0, 5.0, 6.0], test="mannwhitney") == 4
+    assert seeds_to_decide([1.0, 2.0], [1.0, 2.0]) == math.inf
+
+
+def test_area_under_curve_and_final_value():
+    x = torch.tensor([0.0, 10.0, 30.0])
+    y = torch.tensor([0.0, 1.0, 1.0])
+    assert area_under_curve(x, y) == pytest.approx((5.0 + 20.0) / 30.0)
+    assert final_value(y) == 1.0 and final_value(torch.tensor([0.0, 0.2, 0.4]), last=2) == pytest.approx(0.3)
+    with pytest.raises(ValueError, match="same length"):
+        area_under_curve(x, y[:2])
+    with pytest.raises(ValueError, match="last"):
+        final_value(y, last=0)

@@ -1,0 +1,218 @@
+"""The verdict table of docs/results.md: each thesis claim on the grids, tested over seeds.
+
+    python recipes/verdicts.py her=results/her goalgan=results/goalgan out=docs/results/verdicts.md
+
+For each claim below, reads the complete runs of both methods (``<root>/<env>_<method>_s<seed>/metrics.csv``,
+:func:`dcg.runs.load_runs`), summarises each seed by the area under its coverage curve over env steps
+(:func:`dcg.runs.area_under_curve`, the curve's mean height) and by its final coverage (the last evaluation), and
+compares the two methods with a two-sided Welch t-test (:func:`dcg.runs.compare_seeds`; the Mann-Whitney U p-value
+is shown beside it): "reproduced" or "contradicted" at p < 0.05, otherwise "not decided" with the seeds per method
+that would decide the observed difference with 80 % power. Claims whose runs are missing are listed as "not run".
+Writes the table as markdown to ``out`` and prints it.
+"""
+
+import sys
+from pathlib import Path
+from typing import NamedTuple
+
+from dcg.runs import area_under_curve, compare_seeds, complete_runs, final_value, load_runs
+
+
+class Claim(NamedTuple):
+    """A claim "a <claim> b" on one coverage of one env, and the thesis's words and section."""
+
+    recipe: str
+    env: str
+    a: str
+    claim: str
+    b: str
+    coverage: str
+    thesis: str
+
+
+CLAIMS = [
+    Claim(
+        "her",
+        "crossgrid",
+        "directed",
+        "greater",
+        "targets",
+        "target",
+        "4.2.1, Fig. 4.11: Directed HER greatly outperforms HER Targets",
+    ),
+    Claim(
+        "her",
+        "crossgrid",
+        "directed",
+        "greater",
+        "uniform_box",
+        "target",
+        "4.2.1, Fig. 4.11: Directed HER greatly outperforms HER Uniform",
+    ),
+    Claim(
+        "her",
+        "crossgrid",
+        "directed",
+        "greater",
+        "uniform_feasible",
+        "target",
+        "(as above, dcg's stronger uniform: feasible goals only)",
+    ),
+    Claim(
+        "her", "crossgrid", "uniform_box", "equal", "targets", "target", "4.2.1: HER Uniform comparable to HER Targets"
+    ),
+    Claim(
+        "her",
+        "crossgrid",
+        "uniform_box",
+        "greater",
+        "directed",
+        "space",
+        "4.2.1, Fig. 4.10: HER Uniform best on whole-space coverage",
+    ),
+    Claim(
+        "her",
+        "crossgrid",
+        "directed_prio",
+        "equal",
+        "directed",
+        "target",
+        "4.2.1: prioritised goal selection has no benefit",
+    ),
+    Claim(
+        "her", "mazegrid", "directed", "greater", "targets", "target", "(dcg's extension: 4.2.1's claim on MazeGrid)"
+    ),
+    Claim(
+        "her",
+        "mazegrid",
+        "directed",
+        "greater",
+        "uniform_box",
+        "target",
+        "(dcg's extension: 4.2.1's claim on MazeGrid)",
+    ),
+    Claim(
+        "her",
+        "mazegrid",
+        "directed",
+        "greater",
+        "l2",
+        "target",
+        "(dcg's extension: Directed against HER L2 on MazeGrid)",
+    ),
+    Claim(
+        "goalgan",
+        "crossgrid",
+        "directed_goalgan",
+        "greater",
+        "goalgan",
+        "target",
+        "4.1.3, Fig. 4.6: Directed GoalGAN better than GoalGAN",
+    ),
+    Claim(
+        "goalgan",
+        "mazegrid",
+        "directed_goalgan",
+        "greater",
+        "goalgan",
+        "target",
+        "4.1.3, Fig. 4.7: Directed GoalGAN better than GoalGAN, larger margin",
+    ),
+    Claim(
+        "goalgan",
+        "mazegrid",
+        "goalgan",
+        "greater",
+        "uniform_box",
+        "space",
+        "4.1.3, Fig. 4.5: PPO greatly outperformed by GoalGAN",
+    ),
+    Claim(
+        "goalgan",
+        "mazegrid",
+        "directed_goalgan",
+        "greater",
+        "uniform_box",
+        "space",
+        "4.1.3, Fig. 4.5: PPO greatly outperformed by Directed GoalGAN",
+    ),
+    Claim(
+        "goalgan",
+        "crossgrid",
+        "goalgan",
+        "greater",
+        "uniform_box",
+        "space",
+        "4.1.3, Fig. 4.4: GoalGAN above PPO on CrossGrid coverage",
+    ),
+]
+SIGN = {"greater": ">", "less": "<", "equal": "="}
+
+
+def summaries(runs: dict, method: str, coverage: str) -> tuple[list[float], list[float]]:
+    """Per seed of ``method``: the area under its ``coverage_<coverage>`` curve over env steps, and its final value."""
+    seeds = runs.get(method, [])
+    key = f"coverage_{coverage}"
+    return [area_under_curve(r["env_steps"], r[key]) for r in seeds], [final_value(r[key]) for r in seeds]
+
+
+def cell(mean: float, half: float) -> str:
+    return f"{mean:.2f} ± {half:.2f}"
+
+
+def verdict_rows(roots: dict[str, Path]) -> list[str]:
+    columns = ["env_steps", "coverage_space", "coverage_target"]
+    cache: dict[tuple[str, str], dict] = {}
+    lines = []
+    for recipe, env, a, claim, b, coverage, thesis in CLAIMS:
+        if (recipe, env) not in cache:
+            root = roots.get(recipe)
+            cache[recipe, env] = complete_runs(load_runs(root, env, columns)) if root and root.exists() else {}
+        runs = cache[recipe, env]
+        head = (
+            f"| {thesis} | {env} | {a} {SIGN[claim]} {b} | {coverage} | {len(runs.get(a, []))} / {len(runs.get(b, []))}"
+        )
+        if len(runs.get(a, [])) < 2 or len(runs.get(b, [])) < 2:
+            lines.append(f"{head} | | | not run (fewer than 2 complete seeds) |")
+            continue
+        (auc_a, fin_a), (auc_b, fin_b) = summaries(runs, a, coverage), summaries(runs, b, coverage)
+        parts = []
+        for name, x, y in (("area", auc_a, auc_b), ("final", fin_a, fin_b)):
+            c = compare_seeds(x, y, claim=claim)
+            u = compare_seeds(x, y, claim=claim, test="mannwhitney")
+            needed = "" if c.verdict != "not decided" else f" ({c.seeds_needed:g} seeds to decide)"
+            parts.append(
+                (
+                    f"{name}: {cell(c.mean_a, c.ci_a)} vs {cell(c.mean_b, c.ci_b)}",
+                    f"{c.p:.3g} / {u.p:.3g}",
+                    f"**{c.verdict}**{needed}",
+                )
+            )
+        lines.append(
+            f"{head} | {'<br>'.join(p[0] for p in parts)} | {'<br>'.join(p[1] for p in parts)} | "
+            f"{'<br>'.join(p[2] for p in parts)} |"
+        )
+    return lines
+
+
+def main(argv: list[str]) -> str:
+    args = dict(arg.split("=", 1) for arg in argv)
+    unknown = set(args) - {"her", "goalgan", "out"}
+    if unknown:
+        raise SystemExit(f"unknown argument(s) {sorted(unknown)}; expected her=, goalgan=, out=")
+    roots = {k: Path(args[k]) for k in ("her", "goalgan") if k in args}
+    header = [
+        "| claim (thesis section) | env | a vs b | coverage | seeds a / b | dcg: a vs b (mean ± 95 % CI) | "
+        "p (Welch / Mann-Whitney) | verdict (Welch) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    table = "\n".join(header + verdict_rows(roots)) + "\n"
+    if "out" in args:
+        Path(args["out"]).parent.mkdir(parents=True, exist_ok=True)
+        Path(args["out"]).write_text(table)
+    print(table)
+    return table
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

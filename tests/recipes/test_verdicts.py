@@ -1,0 +1,30 @@
+"""recipes/verdicts.py on hand-made runs: a clear difference is decided, a missing method is "not run"."""
+
+from tests.recipes.recipe_files import load
+
+
+def write_run(root, name, target, space):
+    run = root / name
+    run.mkdir(parents=True)
+    lines = ["env_steps,coverage_space,coverage_target"]
+    lines += [f"{1000 * (i + 1)},{s},{t}" for i, (t, s) in enumerate(zip(target, space, strict=True))]
+    (run / "metrics.csv").write_text("\n".join(lines) + "\n")
+
+
+def test_verdict_table(tmp_path):
+    verdicts = load("verdicts")
+    for seed in range(4):
+        write_run(tmp_path, f"crossgrid_directed_s{seed}", [0.2, 0.8, 0.9 + seed / 100], [0.5, 0.6, 0.7])
+        write_run(tmp_path, f"crossgrid_targets_s{seed}", [0.0, 0.1 * (seed % 2), 0.2], [0.1, 0.2, 0.2])
+        write_run(tmp_path, f"crossgrid_directed_prio_s{seed}", [0.2, 0.8 - seed / 10, 0.9], [0.5, 0.6, 0.7])
+    out = tmp_path / "verdicts.md"
+    table = verdicts.main([f"her={tmp_path}", f"out={out}"])
+    assert out.read_text() == table
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in table.splitlines()[2:]}
+    targets = rows["4.2.1, Fig. 4.11: Directed HER greatly outperforms HER Targets"]
+    assert "| 4 / 4 |" in targets and targets.count("**reproduced**") == 2  # area and final
+    assert "area: 0.68 ±" in targets  # ((0.2 + 0.8) / 2 + (0.8 + 0.915) / 2) / 2, the mean height over the span
+    prio = rows["4.2.1: prioritised goal selection has no benefit"]
+    assert "**not decided**" in prio and "seeds to decide" in prio
+    assert "not run" in rows["4.2.1, Fig. 4.11: Directed HER greatly outperforms HER Uniform"]
+    assert "not run" in rows["4.1.3, Fig. 4.6: Directed GoalGAN better than GoalGAN"]
