@@ -38,6 +38,7 @@ __all__ = [
     "reset_mask",
     "robot_is_success",
     "robot_sample_goal",
+    "sampler_generator",
     "robot_simulate_step",
     "samples_goals",
     "set_storage_tensors",
@@ -164,6 +165,27 @@ def storage_tensors(storage: Any) -> Any:
         torch.Size([10, 3])
     """
     return storage._storage
+
+
+def sampler_generator(sampler: Any) -> torch.Generator | None:
+    """The random generator a replay buffer gave its sampler (``None``: torch's global one).
+
+    Wraps the attribute ``torchrl.data.replay_buffers.Sampler._rng`` (torchrl 0.14.1), which
+    ``ReplayBuffer(generator=...)`` / ``ReplayBuffer.set_rng`` set on the sampler; samplers draw with it.
+
+    Examples:
+        >>> import torch
+        >>> from torchrl.data import RandomSampler, ReplayBuffer
+        >>> from dcg._compat import sampler_generator
+        >>> sampler = RandomSampler()
+        >>> sampler_generator(sampler) is None
+        True
+        >>> generator = torch.Generator().manual_seed(0)
+        >>> _ = ReplayBuffer(sampler=sampler, generator=generator)
+        >>> sampler_generator(sampler) is generator
+        True
+    """
+    return sampler._rng
 
 
 def set_storage_tensors(storage: Any, data: Any) -> None:

@@ -18,8 +18,9 @@ from torchrl.envs import Compose, EnvBase, Transform, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from dcg.envs.layout import Layout, get_layout
-from dcg.proposers.fixed import FixedGoalProposer, check_goals
-from dcg.proposers.proposer import GoalProposer, check_count
+from dcg.proposers.checks import check_count, check_goals
+from dcg.proposers.fixed import FixedGoalProposer
+from dcg.proposers.proposer import GoalProposer
 from dcg.transforms.reset_goal import ResetGoal
 
 __all__ = ["coverage", "grid_goal_sets", "MakeEnv"]

@@ -45,6 +45,17 @@ def ddpg_loss(**kwargs: Any) -> DDPGLoss:
 
 
 # -- TorchRL ---------------------------------------------------------------------------------------------------------
+def test_torchrl_sampler_rng() -> None:
+    with upstream("torchrl", "torchrl.data.replay_buffers.Sampler._rng"):
+        from torchrl.data import RandomSampler, ReplayBuffer
+
+        sampler = RandomSampler()
+        assert _compat.sampler_generator(sampler) is None
+        generator = torch.Generator().manual_seed(0)
+        ReplayBuffer(sampler=sampler, generator=generator)
+        assert _compat.sampler_generator(sampler) is generator  # the buffer hands its generator to the sampler
+
+
 def test_torchrl_get_reset() -> None:
     with upstream("torchrl", "torchrl.envs.transforms.utils._get_reset"):
         from torchrl.envs.transforms.utils import _get_reset

@@ -1,9 +1,19 @@
 """Goal proposers: which goal each new episode starts with (:class:`GoalProposer` and its curricula)."""
 
+from dcg.proposers.checks import (
+    Bound,
+    achieved_goals,
+    as_bound,
+    check_count,
+    check_fraction,
+    check_goals,
+    check_nonnegative,
+    goal_box,
+)
 from dcg.proposers.directed import DirectedHERProposer, best_per_trajectory
-from dcg.proposers.directed_goalgan import DirectedGoalGANProposer, select_by_rating
+from dcg.proposers.directed_goalgan import DirectedGoalGANProposer
 from dcg.proposers.env_goals import EnvGoalProposer
-from dcg.proposers.fixed import FixedGoalProposer, check_goals
+from dcg.proposers.fixed import FixedGoalProposer
 from dcg.proposers.goal_buffer import GoalBuffer
 from dcg.proposers.goalgan import (
     INTERMEDIATE,
@@ -15,7 +25,8 @@ from dcg.proposers.goalgan import (
     label_goals,
 )
 from dcg.proposers.nearest import NearestAchievedGoalProposer
-from dcg.proposers.proposer import GoalProposer, check_count
+from dcg.proposers.proposer import GoalProposer
+from dcg.proposers.target_rating import TargetRating, TargetRatingMixin, select_by_rating
 from dcg.proposers.targets import TargetGoalProposer
 from dcg.proposers.uniform import UniformGoalProposer
 
@@ -24,6 +35,7 @@ __all__ = [
     "LABEL_NAMES",
     "MASTERED",
     "TOO_HARD",
+    "Bound",
     "DirectedGoalGANProposer",
     "DirectedHERProposer",
     "EnvGoalProposer",
@@ -33,10 +45,17 @@ __all__ = [
     "GoalProposer",
     "NearestAchievedGoalProposer",
     "TargetGoalProposer",
+    "TargetRating",
+    "TargetRatingMixin",
     "UniformGoalProposer",
+    "achieved_goals",
+    "as_bound",
     "best_per_trajectory",
     "check_count",
+    "check_fraction",
     "check_goals",
+    "check_nonnegative",
+    "goal_box",
     "goal_success_rates",
     "label_goals",
     "select_by_rating",

@@ -17,30 +17,14 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey, unravel_key
 
 from dcg.modules.discriminator import TargetDiscriminator
-from dcg.proposers.fixed import achieved_goals, check_goals
-from dcg.proposers.proposer import GoalProposer, check_count
+from dcg.proposers.checks import achieved_goals, check_fraction, check_goals
+from dcg.proposers.proposer import GoalProposer
+from dcg.proposers.target_rating import TargetRating, TargetRatingMixin
+from dcg.trajectories import collector_mask, trajectory_ids
 
 __all__ = ["DirectedHERProposer", "best_per_trajectory"]
 
 logger = logging.getLogger(__name__)
-
-
-def check_eps(eps: Any) -> float:
-    """Validate a mixing share ``eps``: a number in ``[0, 1]``; returned as a float."""
-    if isinstance(eps, bool) or not isinstance(eps, (int, float)) or not 0.0 <= eps <= 1.0:
-        raise ValueError(f"eps must be a number in [0, 1], got {eps!r}.")
-    return float(eps)
-
-
-def check_discriminator(discriminator: Any, goal_dim: int, *, train: bool) -> None:
-    """Check that ``discriminator`` can rate (and, if ``train``, fit) goals of size ``goal_dim``."""
-    if not callable(getattr(discriminator, "rate", None)):
-        raise TypeError(f"discriminator must have a rate(goals) method (a TargetDiscriminator), got {discriminator!r}.")
-    if train and not callable(getattr(discriminator, "fit", None)):
-        raise TypeError(f"discriminator must have a fit(...) method when train_discriminator, got {discriminator!r}.")
-    d_dim = getattr(discriminator, "goal_dim", None)
-    if d_dim is not None and d_dim != goal_dim:
-        raise ValueError(f"goal_dim mismatch: targets have goal_dim {goal_dim}, the discriminator has {d_dim}.")
 
 
 def best_per_trajectory(scores: torch.Tensor, traj_ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -79,7 +63,7 @@ def best_per_trajectory(scores: torch.Tensor, traj_ids: torch.Tensor) -> tuple[t
     return ids, first
 
 
-class DirectedHERProposer(GoalProposer):
+class DirectedHERProposer(TargetRatingMixin, GoalProposer):
     """Directed HER's initial goals: the best-rated achieved goal of each trajectory of the last iteration.
 
     :meth:`observe` (call it with each collected batch, before training on it) does lines 8-13 of Algorithm 4:
@@ -104,8 +88,11 @@ class DirectedHERProposer(GoalProposer):
 
     Trajectories are told apart by ``traj_key`` (TorchRL collectors write ``("collector", "traj_ids")``); batches
     without it (e.g. an :meth:`~torchrl.envs.EnvBase.rollout` of shape ``[n_envs, T]``) are split into trajectories
-    at the ``("next", "done")`` flags along the last batch dimension. When the batch has a ``("collector", "mask")``
-    (collectors with ``split_trajs=True``), padded rows are ignored.
+    at the ``("next", "done")`` flags along the last batch dimension (:func:`dcg.trajectories.trajectory_ids`). When
+    the batch has a ``mask_key`` entry (collectors with ``split_trajs=True``), padded rows are ignored.
+
+    The discriminator, its targets and its training live in :attr:`rating` (a
+    :class:`~dcg.proposers.TargetRating`), which also draws the Prio samples.
 
     Args:
         discriminator (TargetDiscriminator): rates goals (``rate(goals [N, goal_dim]) -> [N]`` in ``(0, 1)``) and,
@@ -122,10 +109,12 @@ class DirectedHERProposer(GoalProposer):
         achieved_goal_key (NestedKey): the achieved goals in observed batches. Default ``("next", "achieved_goal")``.
         traj_key (NestedKey): the trajectory ids in observed batches. Default ``("collector", "traj_ids")``.
         done_key (NestedKey): the done flags used when ``traj_key`` is absent. Default ``("next", "done")``.
+        mask_key (NestedKey): the collector's mask of valid rows. Default ``("collector", "mask")``.
         seed (int, optional): seeds the proposer's generator (goal draws and the discriminator's minibatches).
         device (torch.device or str, optional): where goals are returned. Default CPU.
 
     Attributes:
+        rating (TargetRating): the discriminator with its targets and training settings.
         last_fit (dict or None): the statistics of the latest discriminator fit (see ``fit``).
 
     Examples:
@@ -164,39 +153,29 @@ class DirectedHERProposer(GoalProposer):
         achieved_goal_key: NestedKey = ("next", "achieved_goal"),
         traj_key: NestedKey = ("collector", "traj_ids"),
         done_key: NestedKey = ("next", "done"),
+        mask_key: NestedKey = ("collector", "mask"),
         seed: int | None = None,
         device: torch.device | str | None = None,
     ) -> None:
-        targets = check_goals(targets, "targets")
-        check_discriminator(discriminator, targets.shape[1], train=train_discriminator)
-        eps = check_eps(eps)
-        discriminator_steps = check_count(discriminator_steps, "discriminator_steps")
-        if discriminator_steps < 1:
-            raise ValueError(f"discriminator_steps must be an int >= 1, got {discriminator_steps}.")
-        discriminator_batch_size = check_count(discriminator_batch_size, "discriminator_batch_size")
-        if discriminator_batch_size < 2:
-            raise ValueError(f"discriminator_batch_size must be an int >= 2, got {discriminator_batch_size}.")
-        super().__init__(int(targets.shape[1]), seed=seed, device=device)
-        self.discriminator = discriminator
-        self.targets = targets.cpu().clone()
-        self.eps = float(eps)
+        rating = TargetRating(
+            discriminator,
+            targets,
+            train_discriminator=train_discriminator,
+            discriminator_steps=discriminator_steps,
+            discriminator_batch_size=discriminator_batch_size,
+        )
+        self.rating = rating
+        self.eps = check_fraction(eps, "eps")
+        super().__init__(rating.goal_dim, seed=seed, device=device)
         self.prio = bool(prio)
-        self.train_discriminator = bool(train_discriminator)
-        self.discriminator_steps = discriminator_steps
-        self.discriminator_batch_size = discriminator_batch_size
         self.achieved_goal_key = unravel_key(achieved_goal_key)
         self.traj_key = unravel_key(traj_key)
         self.done_key = unravel_key(done_key)
+        self.mask_key = unravel_key(mask_key)
         self._goal_set = torch.empty(0, self.goal_dim)
         self._ratings = torch.empty(0)
-        self.last_fit: dict[str, float] | None = None
 
     # -- the goal set ---------------------------------------------------------------------------------------------
-    @property
-    def num_targets(self) -> int:
-        """The number of target goals."""
-        return int(self.targets.shape[0])
-
     @property
     def last_goal_set(self) -> torch.Tensor:
         """A copy of the current goal set ``[G, goal_dim]`` (CPU; ``G = 0`` before the first observe), for plots."""
@@ -208,26 +187,6 @@ class DirectedHERProposer(GoalProposer):
         return self._ratings.clone()
 
     # -- observing ------------------------------------------------------------------------------------------------
-    def _trajectory_ids(self, batch: TensorDictBase, n: int) -> torch.Tensor:
-        ids = batch.get(self.traj_key, None)
-        if ids is not None:
-            if ids.numel() != n:
-                raise ValueError(
-                    f"batch[{self.traj_key!r}] must hold one trajectory id per row ({n}), got shape {tuple(ids.shape)}."
-                )
-            return ids.reshape(-1).cpu().long()
-        done = batch.get(self.done_key, None)
-        if done is None or batch.batch_dims == 0:
-            raise KeyError(
-                f"{type(self).__name__}.observe: the batch has neither trajectory ids {self.traj_key!r} nor done "
-                f"flags {self.done_key!r} (with a time dimension) to group achieved goals by trajectory."
-            )
-        done = done.reshape(*batch.batch_size).cpu().long()
-        steps = done.shape[-1]
-        segment = done.cumsum(-1) - done  # a trajectory ends at its done row
-        row = torch.arange(done.numel() // max(steps, 1)).reshape(*done.shape[:-1], 1)
-        return (row * (steps + 1) + segment).reshape(-1)
-
     def observe(self, batch: TensorDictBase) -> None:
         """Fit the discriminator (if ``train_discriminator``) and replace the goal set by each trajectory's best goal.
 
@@ -245,28 +204,16 @@ class DirectedHERProposer(GoalProposer):
         if n == 0:
             logger.debug("%s.observe: empty batch, goal set unchanged.", type(self).__name__)
             return
-        traj_ids = self._trajectory_ids(batch, n)
-        mask = batch.get(("collector", "mask"), None)
-        if mask is not None and mask.numel() == n:
-            keep = mask.reshape(-1).cpu().bool()
+        traj_ids = trajectory_ids(
+            batch, n, traj_key=self.traj_key, done_key=self.done_key, who=f"{type(self).__name__}.observe"
+        )
+        keep = collector_mask(batch, n, mask_key=self.mask_key)
+        if keep is not None:
             goals, traj_ids = goals[keep], traj_ids[keep]
             if goals.shape[0] == 0:
                 return
-        if self.train_discriminator:
-            self.last_fit = self.discriminator.fit(
-                self.targets,
-                goals,
-                steps=self.discriminator_steps,
-                batch_size=self.discriminator_batch_size,
-                generator=self.generator,
-            )
-        ratings = self.discriminator.rate(goals)
-        if not isinstance(ratings, torch.Tensor) or ratings.shape != (goals.shape[0],):
-            got = tuple(ratings.shape) if isinstance(ratings, torch.Tensor) else type(ratings).__name__
-            raise RuntimeError(f"discriminator.rate(goals [{goals.shape[0]}, {self.goal_dim}]) returned {got}.")
-        ratings = ratings.detach().cpu().float()
-        if not bool(torch.isfinite(ratings).all()):
-            raise RuntimeError("discriminator.rate returned NaN or infinite ratings.")
+        self.rating.fit(goals, generator=self.generator)
+        ratings = self.rating.rate(goals)
         _, rows = best_per_trajectory(ratings, traj_ids)
         self._goal_set = goals[rows].clone()
         self._ratings = ratings[rows].clone()
@@ -282,39 +229,19 @@ class DirectedHERProposer(GoalProposer):
     def _propose(self, n: int) -> torch.Tensor:
         from_targets = torch.rand(n, generator=self.generator) < self.eps
         target_goals = self.targets[torch.randint(self.num_targets, (n,), generator=self.generator)]
-        size = self._goal_set.shape[0]
-        if size == 0:
+        if self._goal_set.shape[0] == 0:
             return target_goals
-        weights = self._ratings.clamp_min(0.0)
-        if self.prio and float(weights.sum()) > 0.0:
-            index = torch.multinomial(weights, n, replacement=True, generator=self.generator)
-        else:
-            index = torch.randint(size, (n,), generator=self.generator)
+        index = self.rating.sample(self._ratings, n, generator=self.generator, proportional=self.prio)
         return torch.where(from_targets.unsqueeze(-1), target_goals, self._goal_set[index])
 
     # -- checkpointing --------------------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
         state = super().state_dict()
-        discriminator_state = getattr(self.discriminator, "state_dict", None)
-        if callable(discriminator_state):
-            discriminator_state = {
-                k: v.detach().clone() if isinstance(v, torch.Tensor) else v for k, v in discriminator_state().items()
-            }
-        else:
-            discriminator_state = None
-        state.update(
-            goal_set=self._goal_set.clone(),
-            ratings=self._ratings.clone(),
-            num_targets=self.num_targets,
-            discriminator=discriminator_state,
-        )
+        state.update(goal_set=self._goal_set.clone(), ratings=self._ratings.clone())
         return state
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
         super().load_state_dict(state_dict)
-        num_targets = state_dict.get("num_targets", self.num_targets)
-        if num_targets != self.num_targets:
-            raise ValueError(f"state_dict is for {num_targets} targets, but this proposer has {self.num_targets}.")
         goal_set = check_goals(
             state_dict.get("goal_set", self._goal_set),
             "state_dict['goal_set']",
@@ -327,15 +254,6 @@ class DirectedHERProposer(GoalProposer):
                 f"state_dict['ratings'] must have shape ({goal_set.shape[0]},), got {tuple(ratings.shape)}."
             )
         self._goal_set, self._ratings = goal_set.cpu().clone(), ratings.cpu().clone()
-        if state_dict.get("discriminator") is not None:
-            self.discriminator.load_state_dict(state_dict["discriminator"])
-
-    def to(self, device: torch.device | str) -> DirectedHERProposer:
-        """Return goals on ``device`` and move the discriminator there (its optimizer state follows)."""
-        super().to(device)
-        if callable(getattr(self.discriminator, "to", None)):
-            self.discriminator.to(device)
-        return self
 
     def __repr__(self) -> str:
         return (

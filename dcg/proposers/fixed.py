@@ -1,78 +1,15 @@
-"""The fixed goal proposer: a given list of goals, returned in order and cycling (for evaluation).
-
-Also home of :func:`check_goals`, the input check that the goal-set proposers share.
-"""
+"""The fixed goal proposer: a given list of goals, returned in order and cycling (for evaluation)."""
 
 from __future__ import annotations
 
 from typing import Any
 
 import torch
-from tensordict import NestedKey, TensorDictBase
 
-from dcg.proposers.proposer import GoalProposer, check_count
+from dcg.proposers.checks import check_count, check_goals
+from dcg.proposers.proposer import GoalProposer
 
-__all__ = ["FixedGoalProposer", "check_goals"]
-
-
-def check_goals(
-    goals: Any, name: str, *, goal_dim: int | None = None, allow_empty: bool = False, leading: bool = False
-) -> torch.Tensor:
-    """Validate a goal tensor and return it as a detached float tensor (same device).
-
-    Args:
-        goals (tensor): ``[m, goal_dim]``, or ``[..., goal_dim]`` when ``leading``.
-        name (str): the argument's name, used in the error messages.
-
-    Keyword Args:
-        goal_dim (int, optional): the required last dimension.
-        allow_empty (bool): accept ``m == 0`` rows. Default ``False``.
-        leading (bool): accept any number of leading dimensions (they are kept). Default ``False``: exactly 2-D.
-
-    Raises:
-        TypeError: if ``goals`` is not a real-valued tensor.
-        ValueError: if it is mis-shaped, empty (unless allowed) or has NaN / infinite values.
-
-    Examples:
-        >>> import torch
-        >>> from dcg.proposers import check_goals
-        >>> check_goals(torch.tensor([[1, 2]]), "targets").dtype
-        torch.float32
-    """
-    if not isinstance(goals, torch.Tensor):
-        raise TypeError(f"{name} must be a torch.Tensor of shape [m, goal_dim], got {type(goals).__name__}.")
-    if (goals.ndim < 1) if leading else (goals.ndim != 2):
-        shape = "[..., goal_dim]" if leading else "2-D [m, goal_dim]"
-        raise ValueError(f"{name} must be {shape}, got shape {tuple(goals.shape)}.")
-    if goals.shape[-1] == 0 or (goal_dim is not None and goals.shape[-1] != goal_dim):
-        want = goal_dim if goal_dim is not None else ">= 1"
-        raise ValueError(f"{name} must have goal_dim {want} (its last dimension), got shape {tuple(goals.shape)}.")
-    if not allow_empty and goals.numel() == 0:
-        raise ValueError(f"{name} must hold at least one goal, got shape {tuple(goals.shape)}.")
-    if goals.dtype == torch.bool or goals.is_complex():
-        raise TypeError(f"{name} must be a real-valued tensor, got dtype {goals.dtype}.")
-    goals = goals.detach()
-    if not goals.dtype.is_floating_point:
-        goals = goals.float()
-    finite = torch.isfinite(goals).all(-1)
-    if not bool(finite.all()):
-        raise ValueError(f"{name} must be finite, got {int((~finite).sum())} goal(s) with NaN or infinite values.")
-    return goals
-
-
-def achieved_goals(batch: Any, key: NestedKey, goal_dim: int, who: str) -> torch.Tensor:
-    """The ``key`` entries of a collected ``batch`` (any batch shape) as a checked ``[N, goal_dim]`` CPU tensor.
-
-    Raises a ``TypeError`` if ``batch`` is not a TensorDict, a ``KeyError`` naming ``who`` if ``key`` is missing, and
-    the errors of :func:`check_goals` for mis-shaped or non-finite goals.
-    """
-    if not isinstance(batch, TensorDictBase):
-        raise TypeError(f"batch must be a TensorDictBase, got {type(batch).__name__}.")
-    goals = batch.get(key, None)
-    if goals is None:
-        raise KeyError(f"{who}.observe: the batch has no {key!r} entry.")
-    goals = check_goals(goals, f"batch[{key!r}]", goal_dim=goal_dim, allow_empty=True, leading=True)
-    return goals.reshape(-1, goal_dim).cpu()
+__all__ = ["FixedGoalProposer"]
 
 
 class FixedGoalProposer(GoalProposer):

@@ -13,8 +13,7 @@ from typing import Any
 
 import torch
 
-from dcg.proposers.fixed import check_goals
-from dcg.proposers.proposer import check_count
+from dcg.proposers.checks import check_count, check_goals, check_nonnegative
 
 __all__ = ["GoalBuffer"]
 
@@ -53,18 +52,13 @@ class GoalBuffer:
     def __init__(self, goal_dim: int, *, min_distance: float, capacity: int | None = None) -> None:
         if isinstance(goal_dim, bool) or not isinstance(goal_dim, int) or goal_dim < 1:
             raise ValueError(f"goal_dim must be an int >= 1, got {goal_dim!r}.")
-        if (
-            isinstance(min_distance, bool)
-            or not isinstance(min_distance, (int, float))
-            or not 0 <= min_distance < float("inf")
-        ):
-            raise ValueError(f"min_distance must be a finite number >= 0, got {min_distance!r}.")
+        min_distance = check_nonnegative(min_distance, "min_distance")
         if capacity is not None:
             capacity = check_count(capacity, "capacity")
             if capacity < 1:
                 raise ValueError(f"capacity must be an int >= 1 or None, got {capacity}.")
         self.goal_dim = goal_dim
-        self.min_distance = float(min_distance)
+        self.min_distance = min_distance
         self.capacity = capacity
         self._goals = torch.empty(0, goal_dim)
 

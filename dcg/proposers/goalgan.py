@@ -29,10 +29,10 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey, unravel_key
 
 from dcg.modules.lsgan import LSGAN
-from dcg.proposers.fixed import check_goals
+from dcg.proposers.checks import Bound, check_count, check_fraction, check_goals, check_nonnegative, goal_box
 from dcg.proposers.goal_buffer import GoalBuffer
-from dcg.proposers.proposer import GoalProposer, check_count
-from dcg.proposers.uniform import Bound, goal_box
+from dcg.proposers.proposer import GoalProposer
+from dcg.trajectories import collector_mask, trajectory_ids
 
 __all__ = [
     "INTERMEDIATE",
@@ -59,12 +59,10 @@ LABEL_NAMES = ("too hard", "intermediate", "mastered")
 
 def check_reward_bounds(r_min: Any, r_max: Any) -> tuple[float, float]:
     """Validate GoalGAN's success-rate bounds: numbers with ``0 <= r_min < r_max <= 1``; returns them as floats."""
-    for value, name in ((r_min, "r_min"), (r_max, "r_max")):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
-            raise ValueError(f"{name} must be a number in [0, 1], got {value!r}.")
-    if not r_min < r_max:
+    low, high = check_fraction(r_min, "r_min"), check_fraction(r_max, "r_max")
+    if not low < high:
         raise ValueError(f"r_min must be < r_max, got r_min={r_min!r} and r_max={r_max!r}.")
-    return float(r_min), float(r_max)
+    return low, high
 
 
 def label_goals(rates: torch.Tensor, r_min: float = 0.1, r_max: float = 0.9) -> torch.Tensor:
@@ -155,7 +153,8 @@ class GoalGANProposer(GoalProposer):
     and counted when their end arrives, so an episode split across batches counts once, with its whole success (an
     unfinished episode missing from the next batch is dropped). Without ``traj_key`` (e.g. an
     :meth:`~torchrl.envs.EnvBase.rollout` ``[n_envs, T]``), the batch is split at the done flags along its last
-    dimension and every piece counts as an episode. Rows masked out by ``("collector", "mask")`` are ignored.
+    dimension (:func:`dcg.trajectories.trajectory_ids`) and every piece counts as an episode. Rows masked out by
+    ``mask_key`` are ignored.
 
     Args:
         low (float or tensor [goal_dim]): the lower corner of the goal box.
@@ -185,6 +184,7 @@ class GoalGANProposer(GoalProposer):
         success_key (NestedKey): the success flags. Default ``("next", "success")``.
         traj_key (NestedKey): the trajectory ids. Default ``("collector", "traj_ids")``.
         done_key (NestedKey): the done flags. Default ``("next", "done")``.
+        mask_key (NestedKey): the collector's mask of valid rows. Default ``("collector", "mask")``.
         seed (int, optional): seeds the proposer's generator (the GAN's initialisation, noise, minibatches, orders).
         device (torch.device or str, optional): where goals are returned and the default GAN lives. Default CPU.
 
@@ -244,30 +244,21 @@ class GoalGANProposer(GoalProposer):
         success_key: NestedKey = ("next", "success"),
         traj_key: NestedKey = ("collector", "traj_ids"),
         done_key: NestedKey = ("next", "done"),
+        mask_key: NestedKey = ("collector", "mask"),
         seed: int | None = None,
         device: torch.device | str | None = None,
     ) -> None:
         low_t, high_t, goal_dim = goal_box(low, high, goal_dim, strict=True)
         self.r_min, self.r_max = check_reward_bounds(r_min, r_max)
-        self.goals_per_iteration = check_count(goals_per_iteration, "goals_per_iteration")
-        if self.goals_per_iteration < 1:
-            raise ValueError(f"goals_per_iteration must be an int >= 1, got {goals_per_iteration}.")
-        for value, name in ((new_fraction, "new_fraction"),):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
-                raise ValueError(f"{name} must be a number in [0, 1], got {value!r}.")
-        for value, name in ((noise_std, "noise_std"), (min_distance, "min_distance")):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value < float("inf"):
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}.")
+        self.goals_per_iteration = check_count(goals_per_iteration, "goals_per_iteration", minimum=1)
+        new_fraction = check_fraction(new_fraction, "new_fraction")
+        noise_std = check_nonnegative(noise_std, "noise_std")
+        min_distance = check_nonnegative(min_distance, "min_distance")
         if store not in ("mastered", "intermediate"):
             raise ValueError(f"store must be 'mastered' or 'intermediate', got {store!r}.")
-        self.gan_iterations = check_count(gan_iterations, "gan_iterations")
-        self.gan_batch_size = check_count(gan_batch_size, "gan_batch_size")
-        self.min_episodes = check_count(min_episodes, "min_episodes")
-        for value, name in ((self.gan_iterations, "gan_iterations"), (self.gan_batch_size, "gan_batch_size")):
-            if value < 1:
-                raise ValueError(f"{name} must be an int >= 1, got {value}.")
-        if self.min_episodes < 1:
-            raise ValueError(f"min_episodes must be an int >= 1, got {min_episodes}.")
+        self.gan_iterations = check_count(gan_iterations, "gan_iterations", minimum=1)
+        self.gan_batch_size = check_count(gan_batch_size, "gan_batch_size", minimum=1)
+        self.min_episodes = check_count(min_episodes, "min_episodes", minimum=1)
         if gan is not None:
             if not isinstance(gan, LSGAN):
                 raise TypeError(f"gan must be an LSGAN, got {type(gan).__name__}.")
@@ -280,20 +271,21 @@ class GoalGANProposer(GoalProposer):
                 )
         super().__init__(goal_dim, seed=seed, device=device)
         self.low, self.high = low_t, high_t
-        self.new_fraction = float(new_fraction)
-        self.noise_std = float(noise_std)
+        self.new_fraction = new_fraction
+        self.noise_std = noise_std
         self.store = store
         self.desired_goal_key = unravel_key(desired_goal_key)
         self.success_key = unravel_key(success_key)
         self.traj_key = unravel_key(traj_key)
         self.done_key = unravel_key(done_key)
+        self.mask_key = unravel_key(mask_key)
         if gan is None:
             with torch.random.fork_rng(devices=[]):
                 torch.manual_seed(self.seed)
                 gan = LSGAN(goal_dim, low=low_t, high=high_t)
             gan.to(self.device)
         self.gan = gan
-        self.buffer = GoalBuffer(goal_dim, min_distance=float(min_distance), capacity=buffer_capacity)
+        self.buffer = GoalBuffer(goal_dim, min_distance=min_distance, capacity=buffer_capacity)
         self._goal_set: torch.Tensor | None = None
         self._goal_set_new = torch.empty(0, dtype=torch.bool)
         self._order = torch.empty(0, dtype=torch.long)
@@ -421,12 +413,13 @@ class GoalGANProposer(GoalProposer):
         done = self._flat(batch, self.done_key, n, required=False)
         carry = ids is not None and done is not None
         if ids is None:
-            ids = self._split_at_done(batch, done)
+            ids = trajectory_ids(
+                batch, n, traj_key=self.traj_key, done_key=self.done_key, who=f"{type(self).__name__}.observe"
+            )
         ids = ids.long()
         done = done.bool() if done is not None else torch.zeros(n, dtype=torch.bool)
-        mask = batch.get(("collector", "mask"), None)
-        if mask is not None and mask.numel() == n:
-            keep = mask.reshape(-1).cpu().bool()
+        keep = collector_mask(batch, n, mask_key=self.mask_key)
+        if keep is not None:
             goals, success, ids, done = goals[keep], success[keep], ids[keep], done[keep]
         n_pending = self._pending_ids.shape[0] if carry else 0
         if n_pending:
@@ -454,18 +447,6 @@ class GoalGANProposer(GoalProposer):
         self._pending_goals = episode_goals[pending]
         self._pending_success = episode_success[pending]
         return episode_goals[ended], episode_success[ended]
-
-    def _split_at_done(self, batch: TensorDictBase, done: torch.Tensor | None) -> torch.Tensor:
-        if done is None or batch.batch_dims == 0:
-            raise KeyError(
-                f"{type(self).__name__}.observe: the batch has neither trajectory ids {self.traj_key!r} nor done "
-                f"flags {self.done_key!r} (with a time dimension) to split it into episodes."
-            )
-        done = done.reshape(*batch.batch_size).long()
-        steps = done.shape[-1]
-        segment = done.cumsum(-1) - done  # a trajectory ends at its done row
-        row = torch.arange(done.numel() // max(steps, 1)).reshape(*done.shape[:-1], 1)
-        return (row * (steps + 1) + segment).reshape(-1)
 
     def observe(self, batch: TensorDictBase) -> None:
         """One GoalGAN iteration's learning: label the goals of ended episodes, train the GAN, store, refresh.

@@ -9,8 +9,8 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey, unravel_key
 
-from dcg.proposers.fixed import achieved_goals, check_goals
-from dcg.proposers.proposer import GoalProposer, check_count
+from dcg.proposers.checks import achieved_goals, check_count, check_goals
+from dcg.proposers.proposer import GoalProposer
 
 __all__ = ["NearestAchievedGoalProposer"]
 

@@ -14,24 +14,11 @@ from typing import Any
 import torch
 from tensordict import TensorDictBase
 
-__all__ = ["GoalProposer", "check_count"]
+from dcg.proposers.checks import check_count
+
+__all__ = ["GoalProposer"]
 
 logger = logging.getLogger(__name__)
-
-
-def check_count(n: Any, name: str = "n") -> int:
-    """Return ``n`` if it is an ``int >= 0`` (a ``bool`` is refused), else raise a ``TypeError`` / ``ValueError``."""
-    if isinstance(n, bool) or not isinstance(n, int):
-        # accept 0-d integer tensors and numpy integers, which collectors and masks easily produce
-        if isinstance(n, torch.Tensor) and n.ndim == 0 and not n.dtype.is_floating_point and n.dtype != torch.bool:
-            n = int(n)
-        elif type(n).__module__ == "numpy" and hasattr(n, "dtype") and getattr(n.dtype, "kind", "") in "iu":
-            n = int(n)
-        else:
-            raise TypeError(f"{name} must be an int >= 0, got {n!r} of type {type(n).__name__}.")
-    if n < 0:
-        raise ValueError(f"{name} must be an int >= 0, got {n}.")
-    return n
 
 
 def _initial_seed(seed: int | None) -> int:

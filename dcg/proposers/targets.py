@@ -6,6 +6,7 @@ from typing import Any
 
 import torch
 
+from dcg.proposers.checks import check_goals
 from dcg.proposers.proposer import GoalProposer
 
 __all__ = ["TargetGoalProposer"]
@@ -38,21 +39,9 @@ class TargetGoalProposer(GoalProposer):
     def __init__(
         self, targets: torch.Tensor, *, seed: int | None = None, device: torch.device | str | None = None
     ) -> None:
-        if not isinstance(targets, torch.Tensor):
-            raise TypeError(f"targets must be a torch.Tensor of shape [m, goal_dim], got {type(targets).__name__}.")
-        if targets.ndim != 2:
-            raise ValueError(f"targets must be 2-D [m, goal_dim], got shape {tuple(targets.shape)}.")
-        if targets.shape[0] == 0 or targets.shape[1] == 0:
-            raise ValueError(f"targets must hold at least one goal of size >= 1, got shape {tuple(targets.shape)}.")
-        if targets.dtype == torch.bool or targets.is_complex():
-            raise TypeError(f"targets must be a real-valued tensor, got dtype {targets.dtype}.")
-        if not targets.dtype.is_floating_point:
-            targets = targets.float()
-        if not bool(torch.isfinite(targets).all()):
-            bad = int((~torch.isfinite(targets)).any(-1).sum())
-            raise ValueError(f"targets must be finite, got {bad} row(s) with NaN or infinite values.")
+        targets = check_goals(targets, "targets")
         super().__init__(int(targets.shape[1]), seed=seed, device=device)
-        self.targets = targets.detach().cpu().clone()
+        self.targets = targets.cpu().clone()
 
     @property
     def num_targets(self) -> int:

@@ -2,55 +2,15 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any
 
 import torch
 
+from dcg.proposers.checks import Bound, goal_box
 from dcg.proposers.proposer import GoalProposer
 
 __all__ = ["UniformGoalProposer"]
-
-Bound = float | int | Sequence[float] | torch.Tensor
-
-
-def _as_bound(value: Bound, name: str) -> torch.Tensor:
-    try:
-        tensor = torch.as_tensor(value, dtype=torch.float32).detach().cpu()
-    except (TypeError, ValueError, RuntimeError) as err:
-        raise TypeError(f"{name} must be a number or a 1-D tensor of numbers, got {value!r}.") from err
-    if tensor.ndim > 1:
-        raise ValueError(f"{name} must be a scalar or a 1-D tensor [goal_dim], got shape {tuple(tensor.shape)}.")
-    if not bool(torch.isfinite(tensor).all()):
-        raise ValueError(f"{name} must be finite, got {value!r}.")
-    return tensor
-
-
-def goal_box(
-    low: Bound, high: Bound, goal_dim: int | None = None, *, strict: bool = False
-) -> tuple[torch.Tensor, torch.Tensor, int]:
-    """Validate a goal box: ``low`` and ``high`` (scalars or ``[goal_dim]``) as two ``[goal_dim]`` CPU tensors.
-
-    ``goal_dim`` is inferred from a 1-D bound, and required when both are scalars. ``high >= low`` everywhere
-    (``high > low`` with ``strict``). Errors name the argument.
-    """
-    low_t, high_t = _as_bound(low, "low"), _as_bound(high, "high")
-    sizes = {t.shape[0] for t in (low_t, high_t) if t.ndim == 1}
-    if len(sizes) > 1:
-        raise ValueError(f"low and high must have the same size, got {tuple(low_t.shape)} and {tuple(high_t.shape)}.")
-    if sizes:
-        (size,) = sizes
-        if goal_dim is not None and goal_dim != size:
-            raise ValueError(f"goal_dim={goal_dim!r} does not match the size {size} of low/high.")
-        goal_dim = size
-    elif goal_dim is None:
-        raise ValueError("goal_dim is required when low and high are both scalars.")
-    low_t, high_t = low_t.expand(goal_dim).clone(), high_t.expand(goal_dim).clone()
-    if not bool(((high_t > low_t) if strict else (high_t >= low_t)).all()):
-        raise ValueError(
-            f"high must be {'>' if strict else '>='} low everywhere, got low={low_t.tolist()}, high={high_t.tolist()}."
-        )
-    return low_t, high_t, goal_dim
 
 
 class UniformGoalProposer(GoalProposer):

@@ -5,12 +5,13 @@ uniformly and, for a fraction of them, a hindsight goal: the ``("next", "achieve
 same trajectory*. The goals reach the sampled batch through :class:`dcg.transforms.HindsightRelabel`, the first
 transform of the buffer, which writes them, recomputes the reward and marks the relabelled rows.
 
-Bookkeeping: every stored row knows its trajectory slot and its step within the trajectory, and every trajectory
-slot keeps a small table from step to storage row plus the window of its steps still in the buffer. Writes cost
-O(rows written) (done lazily, at the next sample, because a sampler only sees the storage when it samples);
-sampling costs O(batch). No work scales with the buffer size, except a rare re-layout when a trajectory outgrows
-the table (amortised, the table doubles). Draws are made ``batches_ahead`` batches at a time (one set of array ops
-for several samples) and dropped as soon as anything is written.
+Bookkeeping (:class:`~dcg.samplers.trajectory_index.TrajectoryIndex`): every stored row knows its trajectory slot
+and its step within the trajectory, and every trajectory slot keeps a small table from step to storage row plus the
+window of its steps still in the buffer. Writes cost O(rows written) (done lazily, at the next sample, because a
+sampler only sees the storage when it samples); sampling costs O(batch). No work scales with the buffer size, except
+a rare re-layout when a trajectory outgrows the table (amortised, the table doubles). Draws are made
+``batches_ahead`` batches at a time (one set of array ops for several samples) and dropped as soon as anything is
+written. The strategies' choices of goal step are the functions of :mod:`dcg.samplers.strategies`.
 """
 
 from __future__ import annotations
@@ -20,19 +21,21 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
 from tensordict import NestedKey, TensorDictBase
 from torchrl.data.replay_buffers import Sampler
-from torchrl.data.replay_buffers.storages import Storage
+from torchrl.data.replay_buffers.storages import Storage, TensorStorage
 
-__all__ = ["HindsightSampler", "STRATEGIES"]
+from dcg._compat import sampler_generator, storage_tensors
+from dcg.samplers.strategies import GOAL_STEP, STRATEGIES, HindsightStrategy, random_goal_row, uniform_below
+from dcg.samplers.trajectory_index import TrajectoryIndex
+
+__all__ = ["STRATEGIES", "HindsightSampler", "HindsightStrategy", "Relabelling"]
 
 logger = logging.getLogger(__name__)
-
-STRATEGIES = ("future", "final", "episode", "random")
 
 
 def _as_key(key: NestedKey) -> NestedKey:
@@ -40,6 +43,32 @@ def _as_key(key: NestedKey) -> NestedKey:
         return key
     key = tuple(key)
     return key[0] if len(key) == 1 else key
+
+
+class Relabelling(NamedTuple):
+    """The hindsight goals of one sample, as :meth:`HindsightSampler.take_relabelling` hands them out.
+
+    Attributes:
+        index (tensor [B]): the sampled storage rows.
+        goal_rows (tensor [B]): the storage rows whose achieved goal is each row's goal (``index`` where not
+            relabelled).
+        goals (tensor [B, goal_dim]): the goals, the ``achieved_goal_key`` entries of ``goal_rows``.
+        relabel (tensor [B], bool): which rows are relabelled.
+
+    Examples:
+        >>> import torch
+        >>> from dcg.samplers.hindsight import Relabelling
+        >>> rows, relabel = torch.tensor([3, 4]), torch.tensor([True, False])
+        >>> relabelling = Relabelling(rows, torch.tensor([5, 4]), torch.zeros(2, 2), relabel)
+        >>> index, goal_rows, goals, relabel = relabelling  # unpacks like a tuple
+        >>> relabelling.goal_rows[relabelling.relabel].tolist()
+        [5]
+    """
+
+    index: torch.Tensor
+    goal_rows: torch.Tensor
+    goals: torch.Tensor
+    relabel: torch.Tensor
 
 
 @dataclass
@@ -84,7 +113,7 @@ class HindsightSampler(Sampler):
     :class:`dcg.transforms.HindsightRelabel` as the buffer's first transform, which applies the goals.
 
     Keyword Args:
-        strategy (str): ``"future"`` (default), ``"final"``, ``"episode"`` or ``"random"``.
+        strategy (HindsightStrategy or str): ``"future"`` (default), ``"final"``, ``"episode"`` or ``"random"``.
         relabel_ratio (float): probability in ``[0, 1]`` that a sampled transition is relabelled. Default ``0.8``
             (``k = 4`` in HER's terms, ``ratio = k / (k + 1)``). Mutually exclusive with ``k``.
         k (int, optional): HER's number of relabelled goals per real one; sets ``relabel_ratio = k / (k + 1)``.
@@ -138,7 +167,7 @@ class HindsightSampler(Sampler):
     def __init__(
         self,
         *,
-        strategy: str = "future",
+        strategy: HindsightStrategy | str = HindsightStrategy.FUTURE,
         relabel_ratio: float | None = None,
         k: int | None = None,
         achieved_goal_key: NestedKey = ("next", "achieved_goal"),
@@ -146,8 +175,7 @@ class HindsightSampler(Sampler):
         done_key: NestedKey = ("next", "done"),
         batches_ahead: int = 20,
     ) -> None:
-        if strategy not in STRATEGIES:
-            raise ValueError(f"strategy must be one of {STRATEGIES}, got {strategy!r}.")
+        strategy = HindsightStrategy.parse(strategy)
         if k is not None and relabel_ratio is not None:
             raise ValueError("give either relabel_ratio or k, not both.")
         if k is not None:
@@ -170,21 +198,20 @@ class HindsightSampler(Sampler):
         self._local = threading.local()
         self._reset_bookkeeping()
 
+    @property
+    def strategy(self) -> HindsightStrategy:
+        """The goal-selection strategy; set it to a :class:`HindsightStrategy` or its name (applies from the next
+        draw)."""
+        return self._strategy
+
+    @strategy.setter
+    def strategy(self, value: HindsightStrategy | str) -> None:
+        self._strategy = HindsightStrategy.parse(value)
+
     # -- bookkeeping ------------------------------------------------------------------------------------------
     def _reset_bookkeeping(self) -> None:
         self._ahead: _Block | None = None  # the batches drawn ahead
-        self._pending: list[torch.Tensor] = []
-        self._row_slot = torch.full((0,), -1, dtype=torch.long)  # storage row -> trajectory slot (-1: none)
-        self._row_step = torch.zeros(0, dtype=torch.long)  # storage row -> step within its trajectory
-        self._row_code = torch.full((0,), -1, dtype=torch.long)  # both packed, slot << 32 | step, for sampling
-        self._slot_count = torch.zeros(0, dtype=torch.long)  # slot -> steps seen (next step index)
-        self._slot_first = torch.zeros(0, dtype=torch.long)  # slot -> oldest step still stored
-        self._table = torch.zeros(0, 1, dtype=torch.long)  # slot, step % width -> storage row (width: a power of 2)
-        self._slot_of: dict[int, int] = {}  # trajectory id -> slot
-        self._id_of_slot: dict[int, int] = {}
-        self._free_slots: list[int] = []
-        self._next_synthetic_id = 0  # trajectory ids made from done flags when traj_key is absent
-        self._open_synthetic = False  # whether the last synthetic trajectory is still running
+        self._trajectories = TrajectoryIndex()
 
     def extend(self, index: torch.Tensor) -> None:
         """Records written rows; they are read from the storage at the next :meth:`sample`."""
@@ -195,14 +222,14 @@ class HindsightSampler(Sampler):
                 "HindsightSampler needs a 1-D storage of single transitions: flatten batches with data.reshape(-1) "
                 f"before extending (got a write index of shape {tuple(index.shape)})."
             )
-        self._pending.append(index.reshape(-1).to("cpu", torch.long))
+        self._trajectories.pending.append(index.reshape(-1).to("cpu", torch.long))
 
     def add(self, index: int) -> None:
         self.extend(torch.tensor([index]))
 
     @staticmethod
     def _storage_td(storage: Storage) -> TensorDictBase:
-        td = getattr(storage, "_storage", None)
+        td = storage_tensors(storage) if isinstance(storage, TensorStorage) else None
         if not isinstance(td, TensorDictBase):
             raise TypeError(
                 "HindsightSampler needs a TensorDict storage (LazyTensorStorage or LazyMemmapStorage), got "
@@ -215,36 +242,6 @@ class HindsightSampler(Sampler):
             )
         return td
 
-    def _ensure_rows(self, capacity: int) -> None:
-        if len(self._row_slot) < capacity:
-            extra = capacity - len(self._row_slot)
-            self._row_slot = torch.cat([self._row_slot, torch.full((extra,), -1, dtype=torch.long)])
-            self._row_step = torch.cat([self._row_step, torch.zeros(extra, dtype=torch.long)])
-            self._row_code = torch.cat([self._row_code, torch.full((extra,), -1, dtype=torch.long)])
-
-    def _alloc_slot(self, traj_id: int) -> int:
-        if self._free_slots:
-            slot = self._free_slots.pop()
-        else:
-            slot = len(self._id_of_slot) + len(self._free_slots)
-            if slot >= len(self._slot_count):
-                n = max(16, 2 * len(self._slot_count))
-                grow = n - len(self._slot_count)
-                self._slot_count = torch.cat([self._slot_count, torch.zeros(grow, dtype=torch.long)])
-                self._slot_first = torch.cat([self._slot_first, torch.zeros(grow, dtype=torch.long)])
-                self._table = torch.cat([self._table, torch.zeros(grow, self._table.shape[1], dtype=torch.long)])
-        self._slot_count[slot] = 0
-        self._slot_first[slot] = 0
-        self._slot_of[traj_id] = slot
-        self._id_of_slot[slot] = traj_id
-        return slot
-
-    def _free_slot(self, slot: int) -> None:
-        traj_id = self._id_of_slot.pop(slot)
-        if self._slot_of.get(traj_id) == slot:
-            del self._slot_of[traj_id]
-        self._free_slots.append(slot)
-
     def _traj_ids(self, td: TensorDictBase, rows: torch.Tensor) -> torch.Tensor:
         ids = td.get(self.traj_key, None)
         if ids is not None:
@@ -256,22 +253,17 @@ class HindsightSampler(Sampler):
                 f"or the done entry {self.done_key!r} in the stored data; found neither."
             )
         done = done[rows].reshape(len(rows)).to("cpu", torch.bool)
-        # a new trajectory starts at the first row unless the previous one is still open, and after every done row
-        starts = torch.cat([torch.tensor([not self._open_synthetic]), done[:-1]])
-        ids = self._next_synthetic_id - 1 + starts.long().cumsum(0)
-        self._next_synthetic_id = int(ids[-1]) + 1
-        self._open_synthetic = not bool(done[-1])
-        return ids
+        return self._trajectories.synthetic_ids(done)
 
     def _process_pending(self, storage: Storage) -> None:
-        if not self._pending:
+        """Record the rows written since the last sample in the trajectory index."""
+        if not self._trajectories.pending:
             return
         td = self._storage_td(storage)
-        written = torch.cat(self._pending)
-        self._pending = []
+        written = self._trajectories.take_pending()
         if written.numel() == 0:
             return
-        self._ensure_rows(len(td))
+        self._trajectories.ensure_rows(len(td))
         # A row written twice since the last sample holds only its last write: keep each row's last occurrence,
         # in write order.
         order = torch.arange(len(written))
@@ -280,58 +272,7 @@ class HindsightSampler(Sampler):
         last[:-1] = sorted_rows[1:] != sorted_rows[:-1]
         keep = torch.sort(order[perm[last]]).values
         rows = written[keep]
-        ids = self._traj_ids(td, rows)
-
-        # 1. rows overwritten: their old trajectories lose a prefix (round-robin writes overwrite oldest first)
-        old_slot = self._row_slot[rows]
-        had = old_slot >= 0
-        if bool(had.any()):
-            s, st = old_slot[had], self._row_step[rows][had]
-            self._slot_first.scatter_reduce_(0, s, st + 1, reduce="amax")
-            for slot in torch.unique(s).tolist():
-                if self._slot_first[slot] >= self._slot_count[slot]:
-                    self._free_slot(slot)
-            self._row_slot[rows] = -1
-            self._row_code[rows] = -1
-
-        # 2. map trajectory ids to slots, allocating new ones
-        uniq, inverse = torch.unique(ids, return_inverse=True)
-        slot_of_uniq = torch.tensor(
-            [self._slot_of[i] if i in self._slot_of else self._alloc_slot(i) for i in uniq.tolist()],
-            dtype=torch.long,
-        )
-        slots = slot_of_uniq[inverse]
-
-        # 3. steps: each slot's count plus the row's rank among this write's rows of that slot (write order)
-        by_slot, perm = torch.sort(slots, stable=True)
-        group_start = torch.ones(len(by_slot), dtype=torch.bool)
-        group_start[1:] = by_slot[1:] != by_slot[:-1]
-        pos = torch.arange(len(by_slot))
-        start_pos = torch.where(group_start, pos, torch.zeros_like(pos)).cummax(0).values
-        rank = torch.empty_like(pos)
-        rank[perm] = pos - start_pos
-        steps = self._slot_count[slots] + rank
-        counts = torch.bincount(inverse, minlength=len(uniq))
-        self._slot_count[slot_of_uniq] += counts
-
-        # 4. grow the table if a trajectory's window outgrew it, then write
-        window = int((self._slot_count[slot_of_uniq] - self._slot_first[slot_of_uniq]).max())
-        if window > self._table.shape[1]:
-            self._relayout(max(window, 2 * self._table.shape[1]))
-        self._row_slot[rows] = slots
-        self._row_step[rows] = steps
-        self._row_code[rows] = (slots << 32) | steps
-        self._table[slots, steps % self._table.shape[1]] = rows
-
-    def _relayout(self, width: int) -> None:
-        width = 1 << (width - 1).bit_length()
-        table = torch.zeros(self._table.shape[0], width, dtype=torch.long)
-        rows = (self._row_slot >= 0).nonzero().squeeze(-1)
-        slots, steps = self._row_slot[rows], self._row_step[rows]
-        live = steps >= self._slot_first[slots]
-        table[slots[live], steps[live] % width] = rows[live]
-        self._table = table
-        logger.debug("hindsight sampler table widened to %d steps", width)
+        self._trajectories.record(rows, self._traj_ids(td, rows))
 
     # -- sampling ---------------------------------------------------------------------------------------------
     def sample(self, storage: Storage, batch_size: int) -> tuple[torch.Tensor, dict]:
@@ -346,9 +287,11 @@ class HindsightSampler(Sampler):
                 block = self._ahead = _Block(n, batch_size, *self._draw(storage, n, batch_size * self.batches_ahead))
             rows = slice(block.used * batch_size, (block.used + 1) * batch_size)
             block.used += 1
-        self._local.pending = (block.index[rows], block.goal_rows[rows], block.goals[rows], block.relabel[rows])
+        self._local.pending = Relabelling(
+            block.index[rows], block.goal_rows[rows], block.goals[rows], block.relabel[rows]
+        )
         self._local.block = (block, rows)
-        return self._local.pending[0], {}
+        return self._local.pending.index, {}
 
     def _draw(self, storage: Storage, n: int, size: int) -> tuple[torch.Tensor, ...]:
         """``size`` uniform rows of the ``n`` stored, their relabel decisions, goal rows, goals and achieved goals."""
@@ -362,43 +305,38 @@ class HindsightSampler(Sampler):
         # bookkeeping, several times cheaper per op than torch calls on a few hundred elements.
         # One draw of 53-bit uniforms gives the rows, the relabel decisions and the goal steps (its floor(u * n) are
         # uniform to within n / 2**53; the clamps only guard against rounding).
-        u = torch.rand(3, size, generator=self._rng, dtype=torch.float64).numpy()
-        index_np = np.minimum((u[0] * n).astype(np.int64), n - 1)
+        u = torch.rand(3, size, generator=sampler_generator(self), dtype=torch.float64).numpy()
+        index_np = uniform_below(u[0], n)
         index = torch.from_numpy(index_np)
         relabel = u[1] < self.relabel_ratio
-        if self.strategy == "random":
-            goal_rows = np.minimum((u[2] * n).astype(np.int64), n - 1)
+        strategy = self.strategy
+        if strategy is HindsightStrategy.RANDOM:
+            goal_rows = random_goal_row(u[2], n)
         else:
-            row_code = self._row_code.numpy()
+            book = self._trajectories
+            row_code = book.row_code.numpy()
             code = row_code[index_np]
             slot, t = code >> 32, code & 0xFFFFFFFF
-            count = self._slot_count.numpy()[slot]  # the trajectory's newest stored step is count - 1
-            # d = t' - t, the goal step's offset from the sampled step
-            if self.strategy == "final":
-                d = count - 1 - t
-            elif self.strategy == "future":
-                span = count - t
-                d = np.minimum((u[2] * span).astype(np.int64), span - 1)  # t' uniform in [t, count - 1]
-            else:  # episode: t' uniform in [first, count - 1], first the oldest stored step
-                first = self._slot_first.numpy()[slot]
-                span = count - first
-                d = first - t + np.minimum((u[2] * span).astype(np.int64), span - 1)
+            # the trajectory's stored steps are first .. last (count - 1, count the steps seen)
+            first, last = book.slot_first.numpy()[slot], book.slot_count.numpy()[slot] - 1
+            tp = GOAL_STEP[strategy](u[2], t, first, last)
+            d = tp - t  # the goal step's offset from the sampled step
             # Step t' usually sits d rows away (a trajectory's steps are written contiguously within a write): check
             # that row's code (on a page just read, so cheap), and look the others up in the table.
             goal_rows = (index_np + d) % len(row_code)
             miss = np.flatnonzero(row_code[goal_rows] != code + d)
             if len(miss):
-                width = self._table.shape[1]
-                tp = t[miss] + d[miss]
-                goal_rows[miss] = self._table.numpy().reshape(-1)[slot[miss] * width + (tp & (width - 1))]
+                width = book.table.shape[1]
+                goal_rows[miss] = book.table.numpy().reshape(-1)[slot[miss] * width + (tp[miss] & (width - 1))]
         goal_rows = torch.from_numpy(np.where(relabel, goal_rows, index_np))
         on_cpu = achieved.device.type == "cpu"
         goals = achieved.index_select(0, goal_rows if on_cpu else goal_rows.to(achieved.device))
         own = achieved.index_select(0, index if on_cpu else index.to(achieved.device))  # for the block's rewards
         return index, goal_rows, goals, torch.from_numpy(relabel), own
 
-    def take_relabelling(self, batch_size: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Returns (and forgets) the last sample's ``(index, goal_rows, goals, relabel_mask)`` of this thread.
+    def take_relabelling(self, batch_size: int) -> Relabelling:
+        """Returns (and forgets) the last sample's :class:`Relabelling` (index, goal rows, goals, relabel mask) of
+        this thread.
 
         Called by :class:`dcg.transforms.HindsightRelabel`; the buffer runs the sampler and its transforms in the
         same thread, so concurrent (prefetching) samples never mix up their goals.
@@ -410,9 +348,9 @@ class HindsightSampler(Sampler):
                 "HindsightRelabel found no hindsight goals: it must be a transform of the replay buffer whose "
                 "sampler is this HindsightSampler, and run once per sample."
             )
-        if len(pending[0]) != batch_size:
+        if len(pending.index) != batch_size:
             raise RuntimeError(
-                f"HindsightRelabel got a batch of {batch_size} rows but the sampler drew {len(pending[0])}: it must "
+                f"HindsightRelabel got a batch of {batch_size} rows but the sampler drew {len(pending.index)}: it must "
                 "be the buffer's first transform."
             )
         return pending
@@ -434,48 +372,25 @@ class HindsightSampler(Sampler):
 
     def trajectory_of(self, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The ``(trajectory id, step)`` the sampler holds for storage rows (processed writes only; id -1: none)."""
-        rows = torch.as_tensor(rows, dtype=torch.long)
-        slots = self._row_slot[rows]
-        ids = torch.tensor([self._id_of_slot.get(int(s), -1) for s in slots.tolist()], dtype=torch.long)
-        return ids.reshape(rows.shape), self._row_step[rows]
+        return self._trajectories.trajectory_of(rows)
 
     # -- state ------------------------------------------------------------------------------------------------
     def _empty(self) -> None:
         self._reset_bookkeeping()
 
     def state_dict(self) -> dict[str, Any]:
+        """The settings and the bookkeeping (the fields of :class:`TrajectoryIndex`, by name)."""
         return {
-            "strategy": self.strategy,
+            "strategy": self.strategy.value,
             "relabel_ratio": self.relabel_ratio,
-            "pending": [p.clone() for p in self._pending],
-            "row_slot": self._row_slot.clone(),
-            "row_step": self._row_step.clone(),
-            "slot_count": self._slot_count.clone(),
-            "slot_first": self._slot_first.clone(),
-            "table": self._table.clone(),
-            "slot_of": dict(self._slot_of),
-            "id_of_slot": dict(self._id_of_slot),
-            "free_slots": list(self._free_slots),
-            "next_synthetic_id": self._next_synthetic_id,
-            "open_synthetic": self._open_synthetic,
+            **self._trajectories.state_dict(),
         }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
         self._ahead = None
         self.strategy = state_dict["strategy"]
         self.relabel_ratio = state_dict["relabel_ratio"]
-        self._pending = [p.clone() for p in state_dict["pending"]]
-        self._row_slot = state_dict["row_slot"].clone()
-        self._row_step = state_dict["row_step"].clone()
-        self._row_code = torch.where(self._row_slot >= 0, (self._row_slot << 32) | self._row_step, -1)
-        self._slot_count = state_dict["slot_count"].clone()
-        self._slot_first = state_dict["slot_first"].clone()
-        self._table = state_dict["table"].clone()
-        self._slot_of = {int(k): int(v) for k, v in state_dict["slot_of"].items()}
-        self._id_of_slot = {int(k): int(v) for k, v in state_dict["id_of_slot"].items()}
-        self._free_slots = [int(s) for s in state_dict["free_slots"]]
-        self._next_synthetic_id = int(state_dict["next_synthetic_id"])
-        self._open_synthetic = bool(state_dict["open_synthetic"])
+        self._trajectories = TrajectoryIndex.from_state_dict(state_dict)
 
     def dumps(self, path: str | Path) -> None:
         path = Path(path)
@@ -495,4 +410,4 @@ class HindsightSampler(Sampler):
         self._local = threading.local()
 
     def __repr__(self) -> str:
-        return f"{type(self).__name__}(strategy={self.strategy!r}, relabel_ratio={self.relabel_ratio})"
+        return f"{type(self).__name__}(strategy={self.strategy.value!r}, relabel_ratio={self.relabel_ratio})"

@@ -100,7 +100,8 @@ class HindsightRelabel(Transform):
             raise ValueError(
                 f"HindsightRelabel expects a [batch] sample, got batch size {tuple(tensordict.batch_size)}."
             )
-        _, _, goals, relabel = self.sampler.take_relabelling(tensordict.batch_size[0])
+        relabelling = self.sampler.take_relabelling(tensordict.batch_size[0])
+        goals, relabel = relabelling.goals, relabelling.relabel
         device = tensordict.device
         if device is not None and goals.device != device:
             relabel, goals = relabel.to(device), goals.to(device)

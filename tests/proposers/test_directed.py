@@ -94,6 +94,36 @@ def test_without_traj_ids_splits_at_done_flags() -> None:
         proposer.observe(TensorDict({("next", "achieved_goal"): torch.zeros(4, 2)}, [4]))
 
 
+@pytest.mark.parametrize("mask_key", [("collector", "mask"), "valid"])
+def test_masked_rows_are_ignored(mask_key) -> None:
+    batch = batch_2d()
+    mask = torch.ones(3, 6, dtype=torch.bool)
+    mask[1] = False  # trajectory 1 is padding
+    mask[0, 5] = False
+    batch.set(mask_key, mask)
+    kwargs = {} if mask_key == ("collector", "mask") else {"mask_key": mask_key}
+    discriminator = XRating()
+    proposer = DirectedHERProposer(discriminator, TARGETS, seed=0, **kwargs)
+    proposer.observe(batch)
+    kept = batch[mask]
+    assert torch.equal(proposer.last_goal_set, reference_best(kept))
+    assert torch.equal(discriminator.fit_calls[-1][1], kept["next", "achieved_goal"])  # the negatives
+    batch.set(mask_key, torch.zeros(3, 6, dtype=torch.bool))
+    proposer.observe(batch)  # nothing valid: the goal set is kept
+    assert torch.equal(proposer.last_goal_set, reference_best(kept))
+
+
+def test_rating_and_its_attributes() -> None:
+    discriminator = XRating()
+    proposer = DirectedHERProposer(discriminator, TARGETS, discriminator_steps=3, discriminator_batch_size=8)
+    assert proposer.rating.discriminator is proposer.discriminator is discriminator
+    assert torch.equal(proposer.targets, TARGETS) and proposer.num_targets == 3
+    assert proposer.train_discriminator and proposer.discriminator_steps == 3
+    assert proposer.discriminator_batch_size == 8
+    assert proposer.last_fit is None
+    assert proposer.to("cpu") is proposer
+
+
 def test_trains_the_discriminator_before_rating() -> None:
     batch = batch_2d()
     discriminator = XRating()

@@ -149,6 +149,22 @@ def test_without_trajectory_ids_the_batch_is_split_at_done() -> None:
         proposer.observe(two)
 
 
+@pytest.mark.parametrize("mask_key", [("collector", "mask"), "valid"])
+def test_masked_rows_are_ignored(mask_key) -> None:
+    goals = torch.tensor([[0.3, 0.3], [-0.3, -0.3]])
+    batch = episodes(goals, [[True], [False, False]])
+    mask = torch.ones(3, 4, dtype=torch.bool)
+    mask[2] = False  # the second try of goal 1 is padding
+    batch.set(mask_key, mask)
+    kwargs = {} if mask_key == ("collector", "mask") else {"mask_key": mask_key}
+    proposer = make(**kwargs)
+    proposer.observe(batch)
+    assert proposer.last_counts.tolist() == [1, 1]
+    unmasked = make()
+    unmasked.observe(batch.exclude(mask_key))
+    assert sorted(unmasked.last_counts.tolist()) == [1, 2]
+
+
 def test_min_episodes() -> None:
     proposer = make(min_episodes=2)
     goals = torch.tensor([[0.1, 0.1], [0.5, 0.5]])

@@ -19,7 +19,7 @@ from torchrl.data import LazyMemmapStorage, LazyTensorStorage, ListStorage, Tens
 
 from dcg.reward import GoalReward
 from dcg.samplers import HindsightSampler
-from dcg.samplers.hindsight import STRATEGIES
+from dcg.samplers.hindsight import STRATEGIES, HindsightStrategy, Relabelling
 from dcg.transforms import HindsightRelabel
 
 # -- data ---------------------------------------------------------------------------------------------------------
@@ -206,8 +206,8 @@ def run_interleaved(sampler, rb, strategy, *, check_every=1, final_draws=20000):
     # the sampler's own view of the rows agrees, and its bookkeeping stays bounded: one slot per stored trajectory
     ids, _ = sampler.trajectory_of(torch.arange(len(rb)))
     assert ids.tolist() == [r[0] for r in rows]
-    assert sorted(sampler._id_of_slot.values()) == sorted(steps)
-    assert len(sampler._slot_count) <= 64
+    assert sorted(sampler._trajectories.id_of_slot.values()) == sorted(steps)
+    assert len(sampler._trajectories.slot_count) <= 64
     return total_relabelled / total, seen
 
 
@@ -518,6 +518,30 @@ def test_prefetch_threads_keep_their_own_goals():
 def test_bad_arguments(kwargs, match):
     with pytest.raises(ValueError, match=match):
         HindsightSampler(**kwargs)
+
+
+def test_strategy_enum_and_strings():
+    sampler = HindsightSampler(strategy=HindsightStrategy.FINAL)
+    assert sampler.strategy is HindsightStrategy.FINAL and sampler.strategy == "final"
+    sampler.strategy = "episode"  # applies from the next draw
+    assert sampler.strategy is HindsightStrategy.EPISODE
+    assert sampler.state_dict()["strategy"] == "episode" and type(sampler.state_dict()["strategy"]) is str
+    assert repr(sampler) == "HindsightSampler(strategy='episode', relabel_ratio=0.8)"
+    with pytest.raises(ValueError, match="strategy must be one of"):
+        sampler.strategy = "latest"
+    assert sampler.strategy is HindsightStrategy.EPISODE
+
+
+def test_take_relabelling_is_a_named_record():
+    torch.manual_seed(11)
+    sampler, rb = single_episode_buffer("final", relabel_ratio=0.5)
+    index, _ = sampler.sample(rb.storage, 32)
+    relabelling = sampler.take_relabelling(32)
+    assert isinstance(relabelling, Relabelling)
+    assert relabelling.index is index and relabelling.goals.shape == (32, 2) and relabelling.relabel.dtype == torch.bool
+    assert torch.equal(relabelling.goal_rows[~relabelling.relabel], index[~relabelling.relabel])
+    with pytest.raises(RuntimeError, match="found no hindsight goals"):
+        sampler.take_relabelling(32)  # taken once
 
 
 def test_missing_achieved_goal_key():
