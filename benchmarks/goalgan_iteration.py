@@ -14,29 +14,22 @@ evaluation goals). One thread, as the recipe runs.
 
 import argparse
 import csv
-import importlib.util
 import tempfile
 from pathlib import Path
 
-RECIPE = Path(__file__).resolve().parents[1] / "recipes" / "goalgan.py"
+from recipe_files import load_recipe  # benchmarks/ is on sys.path when this file is run as a script
+
 PHASES = ("collect", "ppo", "gan", "eval")
-
-
-def load_recipe():
-    spec = importlib.util.spec_from_file_location("recipe_goalgan", RECIPE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--iterations", type=int, default=2)
-    parser.add_argument("--methods", default="goalgan,directed_goalgan,uniform")
+    parser.add_argument("--methods", default="goalgan,directed_goalgan,uniform_box")
     parser.add_argument("--env", default="crossgrid")
     parser.add_argument("overrides", nargs="*", help="key=value overrides of recipes/configs/goalgan.yaml")
     args = parser.parse_args()
-    recipe = load_recipe()
+    recipe = load_recipe("goalgan")
     print(f"recipes/goalgan.py env={args.env} iterations={args.iterations} {' '.join(args.overrides)}")
     print("\n| method | s / iteration | " + " | ".join(f"{p} s (share)" for p in PHASES) + " |")
     print("|" + " --- |" * (2 + len(PHASES)))

@@ -1,8 +1,10 @@
 """Hindsight (HER) replay sampling cost: dcg against TorchRL's and Stable-Baselines3's HER buffers, in one run.
 
-One *loop* is what HER training does between updates of a cycle (REFERENCE.md section 5): write one batch of
-episodes from 2 envs (2 x 50 transitions, with trajectory ids), then sample 40 batches of 256 with
-``future`` relabelling at ratio 0.8 (``k = 4``). Every buffer is pre-filled to ``--capacity`` transitions (1M) of
+One *loop* is what HER training does between updates of a cycle (OpenAI baselines' HER settings,
+``baselines/her/experiment/config.py``: 2 rollouts, then 40 batches of 256 per cycle, ``future`` with ``k = 4``;
+Plappert et al. 2018, "Multi-Goal Reinforcement Learning", arXiv:1802.09464): write one batch of episodes from 2
+envs (2 x 50 transitions, with trajectory ids), then sample 40 batches of 256 with ``future`` relabelling at ratio
+0.8 (``k = 4``). Every buffer is pre-filled to ``--capacity`` transitions (1M) of
 50-step episodes before the clock starts. Peers, timed in the same run, in interleaved rounds (so load from other
 processes hits them alike), each on one CPU thread and timed in this process's CPU time (``time.process_time``), so
 that other jobs on a shared machine do not inflate one peer more than another:
@@ -19,7 +21,8 @@ that other jobs on a shared machine do not inflate one peer more than another:
   ``LazyTensorStorage`` against the peers too;
 * ``torchrl-her``: :class:`torchrl.data.HERReplayBuffer` with ``achieved_goal_key=("next", "achieved_goal")``
   (its default, the pre-action goal, is off by one step), given twice the capacity because it crashes at the first
-  sample after a write into a full storage (REFERENCE.md section 3);
+  sample after a write into a full storage (its episode-cache check ``key != self._last_cache_key`` compares a
+  tuple holding a tensor: class ``HERReplayBuffer`` in ``torchrl/data/replay_buffers/her.py``, torchrl 0.14.1);
 * ``sb3-her``: Stable-Baselines3's :class:`~stable_baselines3.HerReplayBuffer` (``n_envs=2``,
   ``n_sampled_goal=4``) with a ``DummyVecEnv`` of a trivial GoalEnv for ``compute_reward``; written one env step
   at a time through ``add`` (its only write API); pre-filled by writing its arrays and episode bookkeeping
@@ -151,7 +154,7 @@ def make_torchrl_her(prefill, writes, capacity):
         strategy="future",
         goal_key="desired_goal",
         achieved_goal_key=("next", "achieved_goal"),
-        storage=LazyTensorStorage(2 * capacity),  # it crashes once full (REFERENCE.md section 3)
+        storage=LazyTensorStorage(2 * capacity),  # it crashes once full (see the module docstring)
         batch_size=BATCH,
     )
     _extend_in_chunks(rb, prefill)

@@ -8,18 +8,21 @@ relabelling with ``k = 4``, Adam, soft target update after every update; one CPU
 a shared machine do not inflate one peer more than another. Measured, in interleaved rounds (so a busy spell of
 the shared machine hits every peer alike):
 
-1. ``dcg loop``: the loop of ``recipes/her.py``, rebuilt from the same dcg pieces the same way (a TorchRL
-   ``Collector`` over ``TransformedEnv(make_grid_env(layout, batch_size=n), ResetGoal(proposer, reward_fn))``, a
-   ``TensorDictReplayBuffer`` with ``HindsightSampler`` + ``HindsightRelabel``, ``HERActor`` / ``HERCritic``,
-   ``HERDDPGLoss``, ``ForeachSoftUpdate``,
-   the coverage evaluation every ``eval_every`` cycles and its metrics row). Reported: env steps/s, updates/s and
-   where the time goes: gradient updates (buffer sample + loss + backward + optimiser steps + soft update)
-   against collection, bookkeeping (trajectory ids, proposer, normalisers, buffer extend and the sampler's
-   processing of the written rows, which it otherwise does lazily inside the next sample) and evaluation + logging.
-   Checkpointing is timed once on its own (full run only), not in the fraction. The full run adds two settings:
-   2 episodes per cycle (40 updates), and baselines' ratio of updates to collector steps (40 updates per cycle of
-   2 x 50-step episodes, so 120 updates per 150-step cycle). The script also checks that collection is batched (one
-   base-env ``_step`` call per time step for all envs).
+1. ``dcg loop``: the loop of ``recipes/her.py``, made of the recipe's own functions (the script imports the recipe):
+   ``build_task``, ``build_proposer``, ``make_env``, ``build_agent``, ``build_buffer``, ``make_eval_env`` and
+   ``make_collector`` build it; each cycle takes a collector batch, ``store`` files it, ``train`` runs the updates,
+   and every ``eval_every`` cycles ``evaluate`` and ``train_metrics`` make the metrics row that
+   :class:`dcg.run_folder.RunFolder` writes, as in the recipe's ``main``. Reported: env steps/s, updates/s and
+   where the time goes: gradient updates (buffer sample + loss + backward + optimiser steps + soft update; the
+   buffer's ``sample`` is wrapped to time it apart from ``her.update``) against collection, bookkeeping
+   (``her.store``: trajectory ids, initial goals, proposer, normalisers, buffer extend) and evaluation + logging.
+   The sampler processes the rows a cycle wrote lazily, in the cycle's first sample, so that work counts as buffer
+   sample (it was under 0.5 % of a cycle when this script still counted it as bookkeeping, see
+   ``docs/benchmarks.md``). Checkpointing (``her.save_checkpoint``) is timed once on its own (full run only), not in
+   the fraction. The full run adds two settings: 2 episodes per cycle (40 updates), and baselines' ratio of updates
+   to collector steps (40 updates per cycle of 2 x 50-step episodes, so 120 updates per 150-step cycle). The script
+   also checks that collection is batched (one base-env ``_step`` call per time step for all envs, counted by
+   profiling one collector batch).
 2. ``floor``: the same actor and critic (same normalisation, tanh head, clipped TD(0) target, action penalty,
    target nets, Adam, polyak) in plain torch on pre-generated random tensors: no TorchRL, no tensordict. Against
    it: ``dcg update`` (``HERDDPGLoss`` + backward + steps + ``ForeachSoftUpdate`` on batches pre-sampled from the
@@ -33,8 +36,8 @@ the shared machine hits every peer alike):
 Denormals: after about 600 updates a quarter of Adam's first-moment entries of the dcg nets (dead ReLU units, zero
 gradients, decaying by 0.9 per step) are subnormal floats, and the update slows by up to about 15 %; the floor, trained
 on random tensors, never gets there. So that this training-state effect does not pollute the comparisons, the script
-calls ``torch.set_flush_denormal(True)`` for every peer (values below 1.2e-38 become 0); ``--keep-denormals``
-measures without it, as ``recipes/her.py`` runs.
+calls ``torch.set_flush_denormal(True)`` for every peer (values below 1.2e-38 become 0), as ``recipes/her.py`` does
+(:func:`dcg.run_folder.seed_process`); ``--keep-denormals`` measures without it.
 
 Prints the figures, then one line per ratio (containing "ratio" and the peer's name) with its goal: at least 80 %
 of the dcg loop's time in gradient updates, a dcg update within 1.2x of the floor's time, and dcg's loop at
@@ -51,7 +54,6 @@ from __future__ import annotations
 import argparse
 import copy
 import cProfile
-import csv
 import io
 import os
 import platform
@@ -61,32 +63,20 @@ import statistics
 import tempfile
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import torch
 import torch.nn.functional as F
-import yaml
-from tensordict.nn import TensorDictSequential
+from recipe_files import load_recipe  # benchmarks/ is on sys.path when this file is run as a script
 from torch import nn
-from torchrl.collectors import Collector
-from torchrl.data import TensorDictReplayBuffer
-from torchrl.envs import TransformedEnv
-from torchrl.modules import MLP
 
 import dcg  # noqa: F401  (registers dcg/CrossGrid-v0)
-from dcg.envs import get_layout, make_grid_env
-from dcg.evaluation import coverage, grid_goal_sets
-from dcg.modules import HERActor, HERCritic, HERExploration, RunningNormalizer
-from dcg.objectives import ForeachSoftUpdate, HERDDPGLoss
-from dcg.proposers import UniformGoalProposer
-from dcg.samplers import HindsightSampler
-from dcg.storages import IndexSelectStorage
-from dcg.transforms import HindsightRelabel, ResetGoal
+from dcg.run_folder import RunFolder
 
-CONFIG = Path(__file__).resolve().parents[1] / "recipes" / "configs" / "her.yaml"
+her = load_recipe("her")
 ENV = "crossgrid"
 GYM_ID = "dcg/CrossGrid-v0"
 GOALS = {"fraction": 0.80, "floor": 1.2, "sb3": 1.5}
+ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh}
 
 
 def now() -> float:
@@ -94,104 +84,60 @@ def now() -> float:
     return time.process_time()
 
 
-# -- 1. dcg, as recipes/her.py builds and runs it ------------------------------------------------------------------
+# -- 1. dcg: recipes/her.py's own functions ----------------------------------------------------------------------
 @dataclass
 class DCG:
-    """The pieces of recipes/her.py (goals=uniform_feasible), built the same way, and the loop's time accounts."""
+    """recipes/her.py (goals=uniform_feasible) built by its own functions, and the time accounts of its loop."""
 
     cfg: dict
     n_envs: int
     seed: int = 0
-    activation: type[nn.Module] = nn.ReLU
+    activation: str = "relu"
     times: dict = field(default_factory=lambda: {k: 0.0 for k in ("collect", "bookkeep", "sample", "learn", "eval")})
     cycles: int = 0
     updates: int = 0
     env_steps: int = 0
 
     def __post_init__(self) -> None:
-        cfg = self.cfg
+        cfg = self.cfg = self.cfg | {
+            "env": ENV,
+            "goals": "uniform_feasible",
+            "n_envs": self.n_envs,
+            "seed": self.seed,
+            "activation": self.activation,
+        }
         torch.manual_seed(self.seed)
-        layout = self.layout = get_layout(ENV)
-        probe = make_grid_env(layout)
-        self.horizon, reward_fn = probe.horizon, probe.reward_fn
-        gamma = self.gamma = cfg["gamma"] or 1 - 1 / self.horizon
-        self.eval_goals = grid_goal_sets(
-            layout, n_space=cfg["n_eval_space"], n_target=cfg["n_eval_target"], seed=cfg["eval_seed"]
-        )
-        self.proposer = UniformGoalProposer(
-            layout.low, layout.high, goal_dim=2, feasible=layout.is_feasible, seed=self.seed
-        )
-
-        def make_env(n: int, goal_proposer) -> TransformedEnv:
-            return TransformedEnv(
-                make_grid_env(layout, batch_size=n, seed=self.seed), ResetGoal(goal_proposer, reward_fn=reward_fn)
-            )
-
-        self.make_env = make_env
-        env = self.env = make_env(self.n_envs, self.proposer)
-        self.obs_norm = RunningNormalizer(8, clip=cfg["clip_obs"])
-        self.goal_norm = RunningNormalizer(2, clip=cfg["clip_obs"])
-        hidden = cfg["hidden"]
-        spec = env.action_spec_unbatched
-        norms = [self.obs_norm, self.goal_norm]
-        self.actor = HERActor(
-            MLP(in_features=10, out_features=2, num_cells=hidden, activation_class=self.activation),
-            norms,
-            low=spec.space.low,
-            high=spec.space.high,
-        )
-        self.critic = HERCritic(
-            MLP(in_features=12, out_features=1, num_cells=hidden, activation_class=self.activation), norms
-        )
-        self.loss = HERDDPGLoss(
-            self.actor,
-            self.critic,
-            target_clip=(-1 / (1 - gamma), 0.0),
-            action_l2=cfg["action_l2"],
-            delay_actor=True,
-            delay_value=True,
-        )
-        self.loss.make_value_estimator(gamma=gamma)
-        self.optim_actor = torch.optim.Adam(self.loss.actor_network_params.parameters(), lr=cfg["lr_actor"])
-        self.optim_critic = torch.optim.Adam(self.loss.value_network_params.parameters(), lr=cfg["lr_critic"])
-        self.target_update = ForeachSoftUpdate(self.loss, eps=cfg["polyak"])
-        explore = TensorDictSequential(
-            self.actor, HERExploration(noise_std=cfg["noise_std"], random_prob=cfg["random_prob"])
-        )
-        self.sampler = HindsightSampler(strategy=cfg["relabel"]["strategy"], k=cfg["relabel"]["k"])
-        self.buffer = TensorDictReplayBuffer(
-            storage=IndexSelectStorage(cfg["buffer_size"]),
-            sampler=self.sampler,
-            transform=HindsightRelabel(self.sampler, reward_fn),
-            batch_size=cfg["batch_size"],
-        )
-        frames = self.n_envs * self.horizon
-        self.collector = Collector(
-            env,
-            explore,
-            frames_per_batch=frames,
-            total_frames=frames * 100_000,
-            reset_at_each_iter=True,
-            auto_register_policy_transforms=False,
-        )
+        task = self.task = her.build_task(cfg)
+        self.horizon = task.horizon
+        self.gamma = cfg["gamma"] or 1 - 1 / task.horizon  # her.yaml's default, for the floor and SB3
+        self.proposer, _ = her.build_proposer(cfg, task)
+        self.env = her.make_env(cfg, task, self.n_envs, self.proposer)
+        self.agent = her.build_agent(cfg, task, self.env)
+        self.buffer = her.build_buffer(cfg, task)
+        self.eval_env = her.make_eval_env(cfg, task)
+        self.collector = her.make_collector(cfg, task, self.env, self.agent.explore, cycles=100_000)
         self.batches = iter(self.collector)
-        self.out = Path(tempfile.mkdtemp(prefix="dcg_train_throughput_"))
-        self.fields = ["cycle", "env_steps", "updates", "wall_s", "coverage_space", "coverage_target"]
-        self.fields += ["train_success", "loss_actor", "loss_critic", "relabelled"]
-        with (self.out / "metrics.csv").open("w", newline="") as f:
-            csv.DictWriter(f, fieldnames=self.fields).writeheader()
+        self.run = RunFolder(tempfile.mkdtemp(prefix="dcg_train_throughput_"), her.METRICS, step="cycle")
+        self.run.create(cfg)
+        self.initial_goals: list[torch.Tensor] = []
+        self.next_traj_id = 0
+        # her.train samples and updates in turn: the buffer's sample is wrapped to tell the two apart
+        self.sample_s = 0.0
+        sample = self.buffer.sample
+
+        def timed_sample(*args, **kwargs):
+            t0 = now()
+            batch = sample(*args, **kwargs)
+            self.sample_s += now() - t0
+            return batch
+
+        self.buffer.sample = timed_sample
         self.t_start = now()
 
-    def update(self, batch) -> dict:
-        """One gradient update on a sampled batch, exactly as recipes/her.py does it."""
-        losses = self.loss(batch)
-        self.optim_actor.zero_grad()
-        self.optim_critic.zero_grad()
-        (losses["loss_actor"] + losses["loss_value"]).backward()
-        self.optim_actor.step()
-        self.optim_critic.step()
-        self.target_update.step()
-        return losses
+    def store(self, data) -> None:
+        """The recipe's bookkeeping of a collected batch (``her.store``) and its env-step count."""
+        self.next_traj_id = her.store(data, 0, self.initial_goals, self.agent, self.proposer, self.buffer)
+        self.env_steps += data.numel()
 
     def cycle(self) -> None:
         """One cycle of recipes/her.py's loop (no checkpoint), each part added to ``self.times``."""
@@ -199,96 +145,74 @@ class DCG:
         t0 = now()
         data = next(self.batches)
         t1 = now()
-        next_traj_id = int(data["collector", "traj_ids"].max()) + 1  # noqa: F841  (the recipe keeps it for resumes)
-        _ = data["desired_goal"][:, 0].clone()  # the recipe's initial_goals record
-        self.proposer.observe(data)
-        self.obs_norm.update(data["observation"])
-        self.goal_norm.update(torch.cat([data["desired_goal"], data["next", "achieved_goal"]]))
-        self.buffer.extend(data.reshape(-1))
-        # the sampler processes written rows lazily at the next sample: do it here, so that it counts as bookkeeping
-        self.sampler._process_pending(self.buffer._storage)
+        self.store(data)
         t2 = now()
-        t_sample = 0.0
-        for _ in range(cfg["updates"]):
-            ts = now()
-            batch = self.buffer.sample()
-            t_sample += now() - ts
-            losses = self.update(batch)
+        self.sample_s = 0.0
+        losses, batch = her.train(self.agent, self.buffer, cfg["updates"])
         t3 = now()
         self.cycles += 1
         self.updates += cfg["updates"]
-        self.env_steps += data.numel()
         if self.cycles % cfg["eval_every"] == 0:
             metrics = {
                 "cycle": self.cycles,
                 "env_steps": self.env_steps,
                 "updates": self.updates,
                 "wall_s": round(now() - self.t_start, 2),
+                **her.evaluate(self.eval_env, self.agent.actor, self.task),
+                **her.train_metrics(data, losses, batch, self.proposer),
             }
-            for name, goals in self.eval_goals.items():
-                metrics[f"coverage_{name}"] = coverage(self.make_env, self.actor, goals)[0]
-            metrics |= {
-                "train_success": data["next", "success"].any(-2).float().mean().item(),
-                "loss_actor": losses["loss_actor"].item(),
-                "loss_critic": losses["loss_value"].item(),
-                "relabelled": batch["relabelled"].float().mean().item(),
-            }
-            with (self.out / "metrics.csv").open("a", newline="") as f:
-                csv.DictWriter(f, fieldnames=self.fields).writerow(metrics)
+            self.run.log(metrics, step=self.env_steps)
         t4 = now()
         t["collect"] += t1 - t0
         t["bookkeep"] += t2 - t1
-        t["sample"] += t_sample
-        t["learn"] += t3 - t2 - t_sample
+        t["sample"] += self.sample_s
+        t["learn"] += t3 - t2 - self.sample_s
         t["eval"] += t4 - t3
+
+    def update(self, batch) -> None:
+        """One gradient update on a sampled batch (``her.update``)."""
+        her.update(self.agent, batch)
 
     def reset_times(self) -> None:
         self.times = {k: 0.0 for k in self.times}
         self.cycles_timed0, self.updates_timed0, self.steps_timed0 = self.cycles, self.updates, self.env_steps
 
     def checkpoint_seconds(self) -> float:
-        """The time of the recipe's save_checkpoint (buffer.dumps + torch.save of the state)."""
-        tmp = self.out / "checkpoint.tmp"
+        """The time of the recipe's checkpoint (``her.save_checkpoint``: initial goals, buffer, state dicts)."""
+        counters = {"cycle": self.cycles, "env_steps": self.env_steps, "updates": self.updates, "wall": 0.0}
         t0 = now()
-        tmp.mkdir(exist_ok=True)
-        self.buffer.dumps(tmp / "buffer")
-        state = {
-            "loss": self.loss.state_dict(),
-            "optim_actor": self.optim_actor.state_dict(),
-            "optim_critic": self.optim_critic.state_dict(),
-            "obs_norm": self.obs_norm.state_dict(),
-            "goal_norm": self.goal_norm.state_dict(),
-            "proposer": self.proposer.state_dict(),
-            "torch_rng": torch.get_rng_state(),
-        }
-        torch.save(state, tmp / "state.pt")
-        elapsed = now() - t0
-        shutil.rmtree(tmp)
-        return elapsed
+        her.save_checkpoint(
+            self.run,
+            self.agent,
+            self.proposer,
+            self.buffer,
+            self.initial_goals,
+            counters | {"next_traj_id": self.next_traj_id},
+        )
+        return now() - t0
 
     def close(self) -> None:
         self.collector.shutdown()
-        shutil.rmtree(self.out, ignore_errors=True)
+        shutil.rmtree(self.run.path, ignore_errors=True)
 
 
 def count_env_steps(d: DCG) -> tuple[int, int]:
-    """(base-env ``_step`` calls, frames) during one collector batch: one call per time step means batched envs."""
-    base = d.env.base_env
-    calls = [0]
-    original = base._step
+    """(base-env ``_step`` calls, frames) during one collector batch: one call per time step means batched envs.
 
-    def counted(tensordict):
-        calls[0] += 1
-        return original(tensordict)
-
-    base._step = counted
-    try:
-        data = next(d.batches)
-    finally:
-        del base._step
-    d.buffer.extend(data.reshape(-1))  # keep the data (ids stay consistent)
-    d.env_steps += data.numel()
-    return calls[0], data.numel()
+    The calls are counted by profiling the batch (``cProfile``), which leaves the env as it is.
+    """
+    code = type(d.env.base_env)._step.__code__
+    profile = cProfile.Profile()
+    profile.enable()
+    data = next(d.batches)
+    profile.disable()
+    calls = sum(
+        stat[1]  # (primitive calls, calls, ...)
+        for (filename, line, name), stat in pstats.Stats(profile).stats.items()
+        if (filename, line, name) == (code.co_filename, code.co_firstlineno, code.co_name)
+    )
+    d.store(data)  # keep the data (ids stay consistent)
+    return calls, data.numel()
 
 
 # -- 2. the floor: the same nets and losses in plain torch ----------------------------------------------------------
@@ -313,8 +237,8 @@ class Floor:
     def __init__(self, d: DCG) -> None:
         cfg = d.cfg
         torch.manual_seed(1)
-        self.actor = _mlp(10, 2, cfg["hidden"], d.activation)
-        self.critic = _mlp(12, 1, cfg["hidden"], d.activation)
+        self.actor = _mlp(10, 2, cfg["hidden"], ACTIVATIONS[d.activation])
+        self.critic = _mlp(12, 1, cfg["hidden"], ACTIVATIONS[d.activation])
         self.actor_target, self.critic_target = copy.deepcopy(self.actor), copy.deepcopy(self.critic)
         for p in [*self.actor_target.parameters(), *self.critic_target.parameters()]:
             p.requires_grad_(False)
@@ -325,7 +249,8 @@ class Floor:
         self.tau = 1 - cfg["polyak"]
         self.gamma, self.low, self.high = d.gamma, -1 / (1 - d.gamma), 0.0
         self.action_l2, self.clip = cfg["action_l2"], cfg["clip_obs"]
-        self.stats = (d.obs_norm.mean, d.obs_norm.std, d.goal_norm.mean, d.goal_norm.std)
+        norms = d.agent.obs_norm, d.agent.goal_norm
+        self.stats = (norms[0].mean, norms[0].std, norms[1].mean, norms[1].std)
         batch = cfg["batch_size"]
         gen = torch.Generator().manual_seed(2)
         self.batches = [
@@ -401,7 +326,7 @@ class SB3:
                 "n_sampled_goal": cfg["relabel"]["k"],
                 "goal_selection_strategy": cfg["relabel"]["strategy"],
             },
-            policy_kwargs={"net_arch": list(cfg["hidden"]), "activation_fn": d.activation},
+            policy_kwargs={"net_arch": list(cfg["hidden"]), "activation_fn": ACTIVATIONS[d.activation]},
             device="cpu",
             seed=d.seed,
             verbose=0,
@@ -470,7 +395,7 @@ def main() -> None:
     parser.add_argument(
         "--keep-denormals",
         action="store_true",
-        help="do not call torch.set_flush_denormal(True) (recipes/her.py does not; see the module docstring)",
+        help="do not call torch.set_flush_denormal(True) (recipes/her.py does; see the module docstring)",
     )
     parser.add_argument("--profile", action="store_true", help="cProfile the dcg update at the end")
     args = parser.parse_args()
@@ -479,8 +404,7 @@ def main() -> None:
     torch.set_num_threads(1)
     if not args.keep_denormals:
         torch.set_flush_denormal(True)
-    activation = {"relu": nn.ReLU, "tanh": nn.Tanh}[args.activation]
-    cfg = yaml.safe_load(CONFIG.read_text())
+    cfg = her.load_her_config([])  # recipes/configs/her.yaml
     n_envs = args.n_envs or cfg["n_envs"]
     updates = cfg["updates"]
     cycles_per_round = cfg["eval_every"]  # one evaluation per round, as in the recipe's loop
@@ -513,7 +437,7 @@ def main() -> None:
     t_setup = now()
     loops = []
     for i, (label, n, u) in enumerate(settings):
-        peer = DCG(cfg | {"updates": u}, n, seed=i, activation=activation)
+        peer = DCG(cfg | {"updates": u}, n, seed=i, activation=args.activation)
         peer.cycle()  # warm-up: a first cycle fills the buffer and trains on it
         if i == 0:
             calls, frames = count_env_steps(peer)

@@ -3,6 +3,8 @@
 A sweep (``recipes/sweep.py``) writes one folder per run, ``<root>/<env>_<method>_s<seed>/metrics.csv``. These
 helpers load the numeric columns of every run, keep the complete ones, and summarise them as a markdown table of how
 long each method took to reach 50% and 90% target coverage (mean and 95% confidence interval over seeds).
+:func:`load_her_run` reads one ``recipes/her.py`` run folder's curriculum back (its initial goals and final target
+discriminator) and :func:`select_epoch_goals` picks each epoch's best initial goal, for pictures of the curriculum.
 """
 
 from __future__ import annotations
@@ -11,13 +13,15 @@ import csv
 import math
 import re
 from collections import defaultdict
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Literal, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import torch
+import yaml
 from scipy import stats
 
+from dcg.modules import TargetDiscriminator
 from dcg.plotting import mean_ci, steps_to_threshold
 
 __all__ = [
@@ -30,8 +34,10 @@ __all__ = [
     "curriculum_distance",
     "curves",
     "final_value",
+    "load_her_run",
     "load_runs",
     "seeds_to_decide",
+    "select_epoch_goals",
 ]
 
 Runs = dict[str, list[dict[str, torch.Tensor]]]
@@ -343,3 +349,125 @@ def compare_seeds(
     return Comparison(
         float(mean_a), float(ci_a), float(mean_b), float(ci_b), len(a_t), len(b_t), test, p, verdict, needed
     )
+
+
+# -- a HER run's curriculum -----------------------------------------------------------------------------------------
+def _discriminator_from_state(state: Mapping[str, Any], goal_dim: int) -> TargetDiscriminator:
+    """A :class:`~dcg.modules.TargetDiscriminator` rebuilt from its state dict (hidden sizes read off the weights)."""
+    weights = sorted(
+        (int(key.split(".")[1]), value)
+        for key, value in state.items()
+        if key.startswith("net.") and key.endswith(".weight")
+    )
+    if not weights or int(weights[0][1].shape[1]) != goal_dim:
+        raise ValueError(f"the discriminator state does not hold a net for goals of size {goal_dim}.")
+    hidden = tuple(int(w.shape[0]) for _, w in weights[:-1])
+    discriminator = TargetDiscriminator(goal_dim, hidden=hidden)
+    discriminator.load_state_dict(dict(state))
+    discriminator.eval()
+    return discriminator
+
+
+def load_her_run(run_dir: str | Path) -> dict[str, Any]:
+    """The curriculum of a ``recipes/her.py`` run folder: its config, initial goals and final target discriminator.
+
+    Reads ``config.yaml``, ``initial_goals.pt`` (a list with one ``[n_envs, goal_dim]`` tensor per cycle: the goals
+    the cycle's episodes started with) and, when present, ``checkpoint/state.pt``, whose
+    ``state["proposer"]["discriminator"]`` (a Directed HER run) is rebuilt as a
+    :class:`~dcg.modules.TargetDiscriminator`. The training targets are those of the run's ``targets_file`` (its
+    ``train`` entry, or the tensor) when that file exists.
+
+    Args:
+        run_dir (str or Path): the run folder.
+
+    Returns:
+        ``{"env": the config's env, "config": dict, "initial_goals": list of float tensors [n_envs, goal_dim],
+        "discriminator": TargetDiscriminator or None, "targets": float tensor [m, goal_dim] or None}``.
+
+    Raises:
+        FileNotFoundError: if ``config.yaml`` or ``initial_goals.pt`` is missing.
+        ValueError: if the initial goals are not a non-empty list of ``[n_envs, goal_dim]`` tensors of one goal size,
+            or the discriminator is not one for that size.
+
+    Examples:
+        >>> import tempfile, pathlib, torch, yaml
+        >>> from dcg.runs import load_her_run
+        >>> run = pathlib.Path(tempfile.mkdtemp())
+        >>> _ = (run / "config.yaml").write_text(yaml.safe_dump({"env": "crossgrid", "targets_file": None}))
+        >>> torch.save([torch.zeros(3, 2), torch.ones(3, 2)], run / "initial_goals.pt")
+        >>> loaded = load_her_run(run)
+        >>> loaded["env"], len(loaded["initial_goals"]), loaded["discriminator"], loaded["targets"]
+        ('crossgrid', 2, None, None)
+    """
+    run_dir = Path(run_dir)
+    for name in ("config.yaml", "initial_goals.pt"):
+        if not (run_dir / name).is_file():
+            raise FileNotFoundError(f"{run_dir / name} is missing: pass a recipes/her.py run folder.")
+    config = yaml.safe_load((run_dir / "config.yaml").read_text()) or {}
+    initial_goals = torch.load(run_dir / "initial_goals.pt", weights_only=True)
+    if isinstance(initial_goals, torch.Tensor):
+        initial_goals = list(initial_goals)
+    shapes = [tuple(g.shape) if isinstance(g, torch.Tensor) else None for g in initial_goals]
+    if not shapes or any(s is None or len(s) != 2 or s[1] != shapes[0][1] for s in shapes):
+        raise ValueError(f"{run_dir / 'initial_goals.pt'} must be a non-empty list of [n_envs, goal_dim] tensors.")
+    goal_dim = shapes[0][1]
+    discriminator = None
+    state_path = run_dir / "checkpoint" / "state.pt"
+    if state_path.is_file():
+        state = torch.load(state_path, weights_only=False, map_location="cpu")  # the recipe's own pickle
+        d_state = (state.get("proposer") or {}).get("discriminator") if isinstance(state, Mapping) else None
+        if d_state is not None:
+            discriminator = _discriminator_from_state(d_state, goal_dim)
+    targets = None
+    targets_file = config.get("targets_file")
+    if targets_file and Path(targets_file).is_file():
+        loaded = torch.load(targets_file, weights_only=True)
+        targets = (loaded["train"] if isinstance(loaded, Mapping) else loaded).float()
+    return {
+        "env": config.get("env"),
+        "config": config,
+        "initial_goals": [g.detach().cpu().float() for g in initial_goals],
+        "discriminator": discriminator,
+        "targets": targets,
+    }
+
+
+def select_epoch_goals(
+    initial_goals: Sequence[torch.Tensor],
+    cycles_per_epoch: int,
+    score: Callable[[torch.Tensor], torch.Tensor],
+) -> list[dict[str, Any]]:
+    """Per epoch (``cycles_per_epoch`` consecutive cycles; the last epoch may be shorter), its best initial goal.
+
+    Args:
+        initial_goals (sequence of tensor [n, d]): the initial goals of each cycle.
+        cycles_per_epoch (int): cycles per epoch, ``>= 1``.
+        score (callable): ``score(goals [N, d]) -> [N]``; higher is better.
+
+    Returns:
+        one dict per epoch with goals: ``{"epoch": e (from 1), "cycle": the goal's cycle (from 1), "goal":
+        tensor [d], "score": float}``.
+
+    Examples:
+        >>> import torch
+        >>> from dcg.runs import select_epoch_goals
+        >>> goals = [torch.tensor([[0.0], [3.0]]), torch.tensor([[1.0], [2.0]]), torch.tensor([[5.0], [4.0]])]
+        >>> [(s["epoch"], s["cycle"], s["score"]) for s in select_epoch_goals(goals, 2, lambda g: g[:, 0])]
+        [(1, 1, 3.0), (2, 3, 5.0)]
+    """
+    if isinstance(cycles_per_epoch, bool) or not isinstance(cycles_per_epoch, int) or cycles_per_epoch < 1:
+        raise ValueError(f"cycles_per_epoch must be an int >= 1, got {cycles_per_epoch!r}.")
+    selected = []
+    for e, start in enumerate(range(0, len(initial_goals), cycles_per_epoch), start=1):
+        chunk = list(initial_goals[start : start + cycles_per_epoch])
+        goals = torch.cat(chunk)
+        if len(goals) == 0:  # nothing to choose from in this epoch
+            continue
+        cycles = torch.cat([torch.full((len(g),), start + k + 1) for k, g in enumerate(chunk)])
+        with torch.no_grad():
+            scores = torch.as_tensor(score(goals)).reshape(-1).float()
+        if scores.shape != (len(goals),):
+            raise RuntimeError(f"score returned {tuple(scores.shape)} for {len(goals)} goals.")
+        best = int(torch.nan_to_num(scores, nan=-float("inf")).argmax())
+        selected.append({"epoch": e, "cycle": int(cycles[best]), "goal": goals[best], "score": float(scores[best])})
+    return selected

@@ -17,16 +17,22 @@ set; Directed GoalGAN also retrains its target discriminator. Every ``eval_every
 coverage of a whole-space and a target goal set is measured. Writes to ``out``: ``config.yaml``, ``metrics.csv``
 (coverage, labels, losses and the seconds spent collecting, in PPO, in the GAN and evaluating), ``goals.pt`` (each
 iteration's labelled goals, for the goal-development pictures of ``recipes/plot_goalgan.py``) and ``checkpoint/``.
+
+The script reads top to bottom: the config, the pieces (``build_task``, ``build_proposer``, ``make_env``,
+``build_agent``), the checkpoint's contents, PPO on a batch (``ppo_update``), ``evaluate`` and the curriculum's
+metrics, then ``main`` with the loop. The run folder (config, metrics rows, checkpoint, resume) is
+:class:`dcg.run_folder.RunFolder`'s.
 """
 
-import csv
 import logging
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import torch
-import yaml
+from tensordict import TensorDictBase
 from tensordict.nn import AddStateIndependentNormalScale, TensorDictModule, TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.envs import TransformedEnv
@@ -35,7 +41,6 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 from tqdm import tqdm
 
-from dcg.checkpoint import write_csv_atomically, write_file_atomically, write_folder_atomically
 from dcg.config import load_config
 from dcg.envs import LAYOUTS
 from dcg.evaluation import coverage
@@ -47,12 +52,13 @@ from dcg.proposers import (
     DirectedGoalGANProposer,
     FixedGoalProposer,
     GoalGANProposer,
+    GoalProposer,
     TargetGoalProposer,
 )
-from dcg.tasks import UNIFORM_GOALS, make_task
+from dcg.run_folder import RunFolder
+from dcg.tasks import UNIFORM_GOALS, Task, make_task
 from dcg.transforms import ResetGoal
 
-logger = logging.getLogger("recipes.goalgan")
 METHODS = ("goalgan", "directed_goalgan", "targets", *UNIFORM_GOALS)
 METRICS = [
     "iteration",
@@ -88,20 +94,10 @@ def load_goalgan_config(argv: list[str]) -> dict:
     return cfg
 
 
-def main(argv: list[str]) -> dict:
-    cfg = load_goalgan_config(argv)
-    out = Path(cfg["out"])
-    resume = cfg["resume"] is not None
-    out.mkdir(parents=True, exist_ok=True)
-    if not resume:
-        (out / "config.yaml").write_text(yaml.safe_dump({k: v for k, v in cfg.items() if k != "resume"}))
-    torch.manual_seed(cfg["seed"])
-    torch.set_num_threads(1)  # small nets: one thread is faster than two (a GAN step 4.5 ms against 169 ms)
-    torch.set_flush_denormal(True)
-
-    # -- environment, targets, the goal proposer ---------------------------------------------------------------
+def build_task(cfg: dict) -> Task:
+    """The env's task: batched envs, horizon, goal reward, training targets and evaluation goal sets."""
     try:
-        task = make_task(
+        return make_task(
             cfg["env"],
             seed=cfg["seed"],
             n_targets=cfg["n_targets"],
@@ -112,10 +108,12 @@ def main(argv: list[str]) -> dict:
         )
     except ValueError as error:
         raise SystemExit(str(error)) from error
-    horizon, n_goals, targets, eval_goals = task.horizon, cfg["goals_per_iteration"], task.targets, task.eval_goals
-    obs_dim, goal_dim = task.obs_dim, task.goal_dim
+
+
+def build_proposer(cfg: dict, task: Task) -> GoalProposer:
+    """The goal proposer of ``cfg["method"]``: GoalGAN, Directed GoalGAN, the training targets or uniform goals."""
     gan_kwargs = dict(
-        goals_per_iteration=n_goals,
+        goals_per_iteration=cfg["goals_per_iteration"],
         new_fraction=cfg["new_fraction"],
         r_min=cfg["r_min"],
         r_max=cfg["r_max"],
@@ -128,9 +126,9 @@ def main(argv: list[str]) -> dict:
     )
     if cfg["method"] == "directed_goalgan":
         d = cfg["discriminator"]
-        proposer = DirectedGoalGANProposer(
-            TargetDiscriminator(goal_dim, hidden=tuple(d["hidden"]), lr=d["lr"]),
-            targets,
+        return DirectedGoalGANProposer(
+            TargetDiscriminator(task.goal_dim, hidden=tuple(d["hidden"]), lr=d["lr"]),
+            task.targets,
             low=task.low,
             high=task.high,
             eps=cfg["eps"],
@@ -138,35 +136,48 @@ def main(argv: list[str]) -> dict:
             discriminator_steps=d["steps"],
             **gan_kwargs,
         )
-    elif cfg["method"] == "goalgan":
-        proposer = GoalGANProposer(task.low, task.high, goal_dim=goal_dim, **gan_kwargs)
-    elif cfg["method"] == "targets":  # PPO on the training targets (the thesis's HER-versus-PPO check)
-        proposer = TargetGoalProposer(targets, seed=cfg["seed"])
-    else:
-        try:
-            proposer = task.uniform_proposer(cfg["method"], cfg["seed"])
-        except ValueError as error:
-            raise SystemExit(f"method={cfg['method']}: {error}") from error
+    if cfg["method"] == "goalgan":
+        return GoalGANProposer(task.low, task.high, goal_dim=task.goal_dim, **gan_kwargs)
+    if cfg["method"] == "targets":  # PPO on the training targets (the thesis's HER-versus-PPO check)
+        return TargetGoalProposer(task.targets, seed=cfg["seed"])
+    try:
+        return task.uniform_proposer(cfg["method"], cfg["seed"])
+    except ValueError as error:
+        raise SystemExit(f"method={cfg['method']}: {error}") from error
 
-    def make_env(n: int, goal_proposer) -> TransformedEnv:
-        return TransformedEnv(task.make_base(n, cfg["seed"]), ResetGoal(goal_proposer, reward_fn=task.reward_fn))
 
-    env = make_env(n_goals, proposer)
-    all_eval_goals = torch.cat(list(eval_goals.values()))
-    eval_env = make_env(len(all_eval_goals), FixedGoalProposer(all_eval_goals))  # built once
+def make_env(cfg: dict, task: Task, n: int, proposer: GoalProposer) -> TransformedEnv:
+    """``n`` envs whose episodes start at the proposer's goals."""
+    return TransformedEnv(task.make_base(n, cfg["seed"]), ResetGoal(proposer, reward_fn=task.reward_fn))
 
-    # -- policy and value nets (2 x 64 each), inputs normalised by running statistics ------------------------------
+
+def make_eval_env(cfg: dict, task: Task) -> TransformedEnv:
+    """One env per evaluation goal, every goal set in one batch (built once)."""
+    goals = torch.cat(list(task.eval_goals.values()))
+    return make_env(cfg, task, len(goals), FixedGoalProposer(goals))
+
+
+@dataclass
+class Agent:
+    """PPO's policy and value nets (inputs normalised by running statistics), advantage, loss and optimiser."""
+
+    obs_norm: RunningNormalizer
+    goal_norm: RunningNormalizer
+    actor: ProbabilisticActor
+    advantage: GAE
+    loss: ClipPPOLoss
+    optim: torch.optim.Optimizer
+
+
+def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
+    """A tanh-Gaussian policy and a value net (``hidden`` Tanh layers each), GAE, the clipped PPO loss, Adam."""
+    obs_dim, goal_dim, action_dim = task.obs_dim, task.goal_dim, task.action_dim
     obs_norm = RunningNormalizer(obs_dim, clip=cfg["clip_obs"])
     goal_norm = RunningNormalizer(goal_dim, clip=cfg["clip_obs"])
     hidden = cfg["hidden"]
     policy_net = torch.nn.Sequential(
-        MLP(
-            in_features=obs_dim + goal_dim,
-            out_features=task.action_dim,
-            num_cells=hidden,
-            activation_class=torch.nn.Tanh,
-        ),
-        AddStateIndependentNormalScale(task.action_dim),
+        MLP(in_features=obs_dim + goal_dim, out_features=action_dim, num_cells=hidden, activation_class=torch.nn.Tanh),
+        AddStateIndependentNormalScale(action_dim),
     )
     actor = ProbabilisticActor(
         TensorDictSequential(
@@ -197,105 +208,132 @@ def main(argv: list[str]) -> dict:
         normalize_advantage=True,
     )
     optim = torch.optim.Adam(loss.parameters(), lr=cfg["lr"])
+    return Agent(obs_norm=obs_norm, goal_norm=goal_norm, actor=actor, advantage=advantage, loss=loss, optim=optim)
 
-    # -- state: fresh, or restored from the checkpoint -----------------------------------------------------------
-    ckpt_dir = out / "checkpoint"
-    start, env_steps, wall, goal_history, traj_offset, next_traj_id = 0, 0, 0.0, [], 0, 0
-    if resume:
-        state = torch.load(ckpt_dir / "state.pt", weights_only=False)
-        loss.load_state_dict(state["loss"])
-        optim.load_state_dict(state["optim"])
-        obs_norm.load_state_dict(state["obs_norm"])
-        goal_norm.load_state_dict(state["goal_norm"])
-        proposer.load_state_dict(state["proposer"])
-        torch.set_rng_state(state["torch_rng"])
-        start, env_steps, wall, traj_offset = (
-            state["iteration"],
-            state["env_steps"],
-            state["wall"],
-            state["next_traj_id"],
-        )
-        goal_history = [g for g in torch.load(out / "goals.pt") if g["iteration"] <= start]
-        rows = [r for r in csv.DictReader((out / "metrics.csv").open()) if int(r["iteration"]) <= start]
-        logger.info("resumed %s at iteration %d", out, start)
-    else:
-        rows = []
-        if cfg["method"] in ("goalgan", "directed_goalgan") and cfg["pretrain_rollouts"] > 0:
-            with torch.no_grad():  # states the initial (random) policy reaches from the start (Algorithm 2, line 1)
-                random_env = task.make_base(cfg["pretrain_rollouts"], cfg["seed"])
-                states = random_env.rollout(cfg["pretrain_steps"])["next", "achieved_goal"].reshape(-1, goal_dim)
-            proposer.pretrain(states, iterations=cfg["gan"]["pretrain_iterations"])
 
-    csv_path = write_csv_atomically(out / "metrics.csv", METRICS, rows)  # a resume keeps the checkpoint's rows
-    wandb_logger = None
-    if cfg["wandb"]:
-        from torchrl.record.loggers import WandbLogger  # optional dependency: pip install 'dcg[wandb]'
+def checkpointed(agent: Agent, proposer: GoalProposer) -> dict[str, Any]:
+    """What a checkpoint holds the state dicts of, by their entry in ``checkpoint/state.pt``."""
+    return {
+        "loss": agent.loss,
+        "optim": agent.optim,
+        "obs_norm": agent.obs_norm,
+        "goal_norm": agent.goal_norm,
+        "proposer": proposer,
+    }
 
-        wandb_logger = WandbLogger(exp_name=out.name, offline=cfg["wandb_mode"] == "offline", save_dir=str(out))
 
-    def save_checkpoint(iteration: int) -> None:
-        def write(folder: Path) -> None:
-            torch.save(
-                {
-                    "loss": loss.state_dict(),
-                    "optim": optim.state_dict(),
-                    "obs_norm": obs_norm.state_dict(),
-                    "goal_norm": goal_norm.state_dict(),
-                    "proposer": proposer.state_dict(),
-                    "torch_rng": torch.get_rng_state(),
-                    "iteration": iteration,
-                    "env_steps": env_steps,
-                    "wall": wall,
-                    "next_traj_id": next_traj_id,
-                },
-                folder / "state.pt",
-            )
+def save_checkpoint(
+    run: RunFolder, agent: Agent, proposer: GoalProposer, goal_history: list[dict], counters: dict[str, Any]
+) -> None:
+    """``goals.pt``, then ``checkpoint/``: the state dicts and the loop's ``counters``."""
+    state = {name: obj.state_dict() for name, obj in checkpointed(agent, proposer).items()}
+    run.save_checkpoint(state | counters, files={"goals.pt": goal_history})
 
-        # first: a resume reads only the checkpoint's iterations
-        write_file_atomically(out / "goals.pt", lambda path: torch.save(goal_history, path))
-        write_folder_atomically(ckpt_dir, write)
 
-    def ppo_update(batch) -> dict:
-        batch["next", "reward"] += cfg["reward_offset"]  # the env's 1[success] - 1 becomes PPO's 1[success]
-        with torch.no_grad():
-            advantage(batch)
-        flat = batch.reshape(-1)
-        size = flat.numel() // cfg["minibatches"]
-        for _ in range(cfg["epochs"]):
-            for index in torch.randperm(flat.numel()).split(size):
-                losses = loss(flat[index])
-                total = losses["loss_objective"] + losses["loss_critic"] + losses.get("loss_entropy", 0.0)
-                optim.zero_grad()
-                total.backward()
-                torch.nn.utils.clip_grad_norm_(loss.parameters(), cfg["max_grad_norm"])
-                optim.step()
-        return {k: losses[k].item() for k in ("loss_objective", "loss_critic")}
+def pretrain_proposer(cfg: dict, task: Task, proposer: GoalProposer) -> None:
+    """GoalGAN's methods: the GAN (and discriminator) first learn from the states that the initial (random) policy
+    reaches from the start (Algorithm 2, line 1)."""
+    if cfg["method"] not in ("goalgan", "directed_goalgan") or cfg["pretrain_rollouts"] <= 0:
+        return
+    with torch.no_grad():
+        random_env = task.make_base(cfg["pretrain_rollouts"], cfg["seed"])
+        states = random_env.rollout(cfg["pretrain_steps"])["next", "achieved_goal"].reshape(-1, task.goal_dim)
+    proposer.pretrain(states, iterations=cfg["gan"]["pretrain_iterations"])
 
-    # -- training loop: `trials` collector batches per iteration, then the curriculum learns ----------------------
-    frames = n_goals * horizon
-    collector = Collector(
+
+def make_collector(
+    cfg: dict, task: Task, env: TransformedEnv, policy: ProbabilisticActor, iterations: int
+) -> Collector:
+    """A collector of ``trials`` batches per iteration, each one episode of every goal of the iteration's set."""
+    frames = cfg["goals_per_iteration"] * task.horizon
+    return Collector(
         env,
-        actor,
+        policy,
         frames_per_batch=frames,
-        total_frames=frames * cfg["trials"] * (cfg["iterations"] - start),
+        total_frames=frames * cfg["trials"] * iterations,
         reset_at_each_iter=True,
         auto_register_policy_transforms=False,
     )
-    if resume:  # building the collector reset the env (goals drawn) and drew random numbers: restore both again
-        proposer.load_state_dict(state["proposer"])
-        torch.set_rng_state(state["torch_rng"])
-    bar = tqdm(total=cfg["iterations"], initial=start, disable=not cfg["progress"], desc=out.name)
+
+
+def ppo_update(cfg: dict, agent: Agent, batch: TensorDictBase) -> dict[str, float]:
+    """PPO on one batch: GAE, then ``epochs`` passes of ``minibatches`` clipped-gradient steps; the last losses."""
+    batch["next", "reward"] += cfg["reward_offset"]  # the env's 1[success] - 1 becomes PPO's 1[success]
+    with torch.no_grad():
+        agent.advantage(batch)
+    flat = batch.reshape(-1)
+    size = flat.numel() // cfg["minibatches"]
+    for _ in range(cfg["epochs"]):
+        for index in torch.randperm(flat.numel()).split(size):
+            losses = agent.loss(flat[index])
+            total = losses["loss_objective"] + losses["loss_critic"] + losses.get("loss_entropy", 0.0)
+            agent.optim.zero_grad()
+            total.backward()
+            torch.nn.utils.clip_grad_norm_(agent.loss.parameters(), cfg["max_grad_norm"])
+            agent.optim.step()
+    return {k: losses[k].item() for k in ("loss_objective", "loss_critic")}
+
+
+def evaluate(eval_env: TransformedEnv, actor: ProbabilisticActor, task: Task) -> dict[str, float]:
+    """The deterministic policy's coverage of each evaluation goal set: all sets in one batched rollout, then split."""
+    goals = torch.cat(list(task.eval_goals.values()))
+    with torch.no_grad():
+        _, reached = coverage(eval_env, actor, goals, max_steps=task.horizon)
+    parts = reached.split([len(g) for g in task.eval_goals.values()])
+    return {f"coverage_{name}": p.float().mean().item() for name, p in zip(task.eval_goals, parts, strict=True)}
+
+
+def curriculum_metrics(iteration_data: TensorDictBase, proposer: GoalProposer, labels: torch.Tensor) -> dict:
+    """The metrics of an iteration's episodes and of what the proposer learnt from them (empty for uniform goals)."""
+    counts = labels.bincount(minlength=3).float() / max(len(labels), 1)
+    gan_stats = getattr(proposer, "last_gan_stats", None) or {}
+    return {
+        "train_success": iteration_data["next", "success"].any(-2).float().mean().item(),
+        "too_hard": counts[TOO_HARD].item() if len(labels) else "",
+        "intermediate": counts[INTERMEDIATE].item() if len(labels) else "",
+        "mastered": counts[MASTERED].item() if len(labels) else "",
+        "goal_buffer": len(proposer.buffer) if hasattr(proposer, "buffer") else "",
+        "gan_loss_d": gan_stats.get("discriminator_loss", ""),
+        "gan_loss_g": gan_stats.get("generator_loss", ""),
+        "disc_accuracy": (getattr(proposer, "last_fit", None) or {}).get("accuracy", ""),
+    }
+
+
+def main(argv: list[str]) -> dict:
+    cfg = load_goalgan_config(argv)
+    run = RunFolder.start(cfg, METRICS, step="iteration")  # config.yaml, or the checkpoint to resume; seeds torch
+
+    task = build_task(cfg)
+    proposer = build_proposer(cfg, task)
+    env = make_env(cfg, task, cfg["goals_per_iteration"], proposer)
+    eval_env = make_eval_env(cfg, task)
+    agent = build_agent(cfg, task, env)
+
+    # -- state: fresh, or restored from the checkpoint -----------------------------------------------------------
+    env_steps, wall, goal_history, traj_offset, next_traj_id = 0, 0.0, [], 0, 0
+    if run.resumed:
+        run.restore(**checkpointed(agent, proposer))  # and torch's random state
+        env_steps, wall = run.state["env_steps"], run.state["wall"]
+        traj_offset = run.state["next_traj_id"]  # a new collector counts trajectory ids from 0 again
+        goal_history = [g for g in run.load("goals.pt") if g["iteration"] <= run.done]
+    else:
+        pretrain_proposer(cfg, task, proposer)
+
+    # -- training loop: `trials` collector batches per iteration, then the curriculum learns ----------------------
+    collector = make_collector(cfg, task, env, agent.actor, iterations=cfg["iterations"] - run.done)
+    run.restore(proposer=proposer)  # building the collector reset the env (goals drawn) and drew random numbers
+    bar = tqdm(total=cfg["iterations"], initial=run.done, disable=not cfg["progress"], desc=run.path.name)
     t0 = time.perf_counter() - wall
-    iteration, metrics, batches, times = start, {}, [], dict.fromkeys(("collect", "ppo", "gan", "eval"), 0.0)
+    iteration, metrics, batches, times = run.done, {}, [], dict.fromkeys(("collect", "ppo", "gan", "eval"), 0.0)
     tick = time.perf_counter()
     for data in collector:
         times["collect"] += time.perf_counter() - tick
         tick = time.perf_counter()
         data["collector", "traj_ids"] += traj_offset
         next_traj_id = int(data["collector", "traj_ids"].max()) + 1
-        losses = ppo_update(data)
-        obs_norm.update(data["observation"])  # after the update: the batch's log-probs used the old statistics
-        goal_norm.update(data["desired_goal"])
+        losses = ppo_update(cfg, agent, data)
+        agent.obs_norm.update(data["observation"])  # after the update: the batch's log-probs used the old statistics
+        agent.goal_norm.update(data["desired_goal"])
         env_steps += data.numel()
         batches.append(data.exclude("loc", "scale", "policy_input", ("next", "policy_input")))
         times["ppo"] += time.perf_counter() - tick
@@ -314,38 +352,23 @@ def main(argv: list[str]) -> dict:
         tick = time.perf_counter()
         wall = time.perf_counter() - t0
         if iteration % cfg["eval_every"] == 0 or iteration == cfg["iterations"]:
-            with torch.no_grad():
-                _, reached = coverage(eval_env, actor, all_eval_goals, max_steps=horizon)
-            parts = reached.split([len(g) for g in eval_goals.values()])
+            coverages = evaluate(eval_env, agent.actor, task)
             times["eval"] += time.perf_counter() - tick
-            counts = labels.bincount(minlength=3).float() / max(len(labels), 1)
-            gan_stats = getattr(proposer, "last_gan_stats", None) or {}
             metrics = {
                 "iteration": iteration,
                 "env_steps": env_steps,
                 "wall_s": round(wall, 2),
-                **{f"coverage_{name}": p.float().mean().item() for name, p in zip(eval_goals, parts, strict=True)},
-                "train_success": iteration_data["next", "success"].any(-2).float().mean().item(),
-                "too_hard": counts[TOO_HARD].item() if len(labels) else "",
-                "intermediate": counts[INTERMEDIATE].item() if len(labels) else "",
-                "mastered": counts[MASTERED].item() if len(labels) else "",
-                "goal_buffer": len(proposer.buffer) if hasattr(proposer, "buffer") else "",
-                "gan_loss_d": gan_stats.get("discriminator_loss", ""),
-                "gan_loss_g": gan_stats.get("generator_loss", ""),
-                "disc_accuracy": (getattr(proposer, "last_fit", None) or {}).get("accuracy", ""),
+                **coverages,
+                **curriculum_metrics(iteration_data, proposer, labels),
                 **losses,
                 **{f"time_{k}": round(v, 3) for k, v in times.items()},
             }
-            with csv_path.open("a", newline="") as f:
-                csv.DictWriter(f, fieldnames=METRICS).writerow(metrics)
-            if wandb_logger is not None:
-                for k, v in metrics.items():
-                    if isinstance(v, float):
-                        wandb_logger.log_scalar(k, v, step=env_steps)
+            run.log(metrics, step=env_steps)
             bar.set_postfix({k[9:]: f"{v:.2f}" for k, v in metrics.items() if k.startswith("coverage_")})
         times = dict.fromkeys(times, 0.0)
         if iteration % cfg["checkpoint_every"] == 0 or iteration == cfg["iterations"]:
-            save_checkpoint(iteration)
+            counters = {"iteration": iteration, "env_steps": env_steps, "wall": wall, "next_traj_id": next_traj_id}
+            save_checkpoint(run, agent, proposer, goal_history, counters)
         bar.update(1)
         tick = time.perf_counter()
     collector.shutdown()

@@ -15,16 +15,22 @@ cycle's episodes (``proposer.observe``): Directed HER rates their achieved goals
 keeps the best of each episode as next cycle's initial goals. Every ``eval_every`` cycles the deterministic policy's
 coverage of a whole-space and a target goal set is measured. Writes to ``out``: ``config.yaml``, ``metrics.csv``,
 ``initial_goals.pt`` (the goals each cycle's episodes started with), ``checkpoint/`` (everything needed to resume).
+
+The script reads top to bottom: the config, the pieces (``build_task``, ``build_proposer``, ``make_env``,
+``build_agent``, ``build_buffer``), the checkpoint's contents, the steps of a cycle (``store``, ``update`` /
+``train``, ``evaluate``), then ``main`` with the loop. The run folder (config, metrics rows, checkpoint, resume) is
+:class:`dcg.run_folder.RunFolder`'s; ``benchmarks/train_throughput.py`` times these same functions.
 """
 
-import csv
 import logging
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import torch
-import yaml
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.data import TensorDictReplayBuffer
@@ -32,18 +38,23 @@ from torchrl.envs import TransformedEnv
 from torchrl.modules import MLP
 from tqdm import tqdm
 
-from dcg.checkpoint import write_csv_atomically, write_file_atomically, write_folder_atomically
 from dcg.config import load_config
 from dcg.evaluation import coverage
 from dcg.modules import HERActor, HERCritic, HERExploration, RunningNormalizer, TargetDiscriminator
 from dcg.objectives import ForeachSoftUpdate, HERDDPGLoss
-from dcg.proposers import DirectedHERProposer, FixedGoalProposer, NearestAchievedGoalProposer, TargetGoalProposer
+from dcg.proposers import (
+    DirectedHERProposer,
+    FixedGoalProposer,
+    GoalProposer,
+    NearestAchievedGoalProposer,
+    TargetGoalProposer,
+)
+from dcg.run_folder import RunFolder
 from dcg.samplers import HindsightSampler
 from dcg.storages import IndexSelectStorage
-from dcg.tasks import UNIFORM_GOALS, make_task
+from dcg.tasks import UNIFORM_GOALS, Task, make_task
 from dcg.transforms import HindsightRelabel, ResetGoal
 
-logger = logging.getLogger("recipes.her")
 GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS)
 METRICS = [
     "cycle",
@@ -69,20 +80,10 @@ def load_her_config(argv: list[str]) -> dict:
     return cfg
 
 
-def main(argv: list[str]) -> dict:
-    cfg = load_her_config(argv)
-    out = Path(cfg["out"])
-    resume = cfg["resume"] is not None
-    out.mkdir(parents=True, exist_ok=True)
-    if not resume:
-        (out / "config.yaml").write_text(yaml.safe_dump({k: v for k, v in cfg.items() if k != "resume"}))
-    torch.manual_seed(cfg["seed"])
-    torch.set_num_threads(1)
-    torch.set_flush_denormal(True)  # Adam's moments drift into subnormal floats, which slow updates by up to ~17 %
-
-    # -- environment, goals and targets ------------------------------------------------------------------------
+def build_task(cfg: dict) -> Task:
+    """The env's task: batched envs, horizon, goal reward, training targets and evaluation goal sets."""
     try:
-        task = make_task(
+        return make_task(
             cfg["env"],
             seed=cfg["seed"],
             n_targets=cfg["n_targets"],
@@ -95,55 +96,75 @@ def main(argv: list[str]) -> dict:
         )
     except ValueError as error:
         raise SystemExit(str(error)) from error
-    horizon, reward_fn, targets = task.horizon, task.reward_fn, task.targets
-    gamma = cfg["gamma"] or 1 - 1 / horizon
 
-    discriminator = None
+
+def build_proposer(cfg: dict, task: Task) -> tuple[GoalProposer, TargetDiscriminator | None]:
+    """The initial-goal proposer of ``cfg["goals"]``, and Directed HER's target discriminator (else ``None``)."""
     if cfg["goals"] in ("directed", "directed_prio"):
         d = cfg["discriminator"]
         discriminator = TargetDiscriminator(task.goal_dim, hidden=tuple(d["hidden"]), lr=d["lr"])
         proposer = DirectedHERProposer(
             discriminator,
-            targets,
+            task.targets,
             eps=cfg["eps"],
             prio=cfg["goals"] == "directed_prio",
             discriminator_steps=d["steps"],
             seed=cfg["seed"],
         )
-    elif cfg["goals"] == "l2":
-        proposer = NearestAchievedGoalProposer(targets, seed=cfg["seed"])
-    elif cfg["goals"] == "targets":
-        proposer = TargetGoalProposer(targets, seed=cfg["seed"])
-    else:
-        try:
-            proposer = task.uniform_proposer(cfg["goals"], cfg["seed"])
-        except ValueError as error:
-            raise SystemExit(f"goals={cfg['goals']}: {error}") from error
+        return proposer, discriminator
+    if cfg["goals"] == "l2":
+        return NearestAchievedGoalProposer(task.targets, seed=cfg["seed"]), None
+    if cfg["goals"] == "targets":
+        return TargetGoalProposer(task.targets, seed=cfg["seed"]), None
+    try:
+        return task.uniform_proposer(cfg["goals"], cfg["seed"]), None
+    except ValueError as error:
+        raise SystemExit(f"goals={cfg['goals']}: {error}") from error
 
-    def make_env(n: int, goal_proposer, workers: int = 1) -> TransformedEnv:
-        base = task.make_base(n, cfg["seed"], workers)
-        return TransformedEnv(base, ResetGoal(goal_proposer, reward_fn=reward_fn))
 
-    env = make_env(cfg["n_envs"], proposer, cfg["workers"])  # evaluation envs run in this process
-    obs_dim, goal_dim = task.obs_dim, task.goal_dim
+def make_env(cfg: dict, task: Task, n: int, proposer: GoalProposer, workers: int = 1) -> TransformedEnv:
+    """``n`` envs (in ``workers`` processes) whose episodes start at the proposer's goals."""
+    return TransformedEnv(task.make_base(n, cfg["seed"], workers), ResetGoal(proposer, reward_fn=task.reward_fn))
 
-    # -- actor, critic, loss: inputs normalised by running statistics shared by online and target nets ---------
+
+def make_eval_env(cfg: dict, task: Task) -> TransformedEnv:
+    """One env per evaluation goal, every goal set in one batch (built once: hand sims are slow to build)."""
+    goals = torch.cat(list(task.eval_goals.values()))
+    return make_env(cfg, task, len(goals), FixedGoalProposer(goals))
+
+
+@dataclass
+class Agent:
+    """DDPG's nets, loss and optimisers; inputs normalised by running statistics shared by online and target nets."""
+
+    obs_norm: RunningNormalizer
+    goal_norm: RunningNormalizer
+    actor: HERActor
+    loss: HERDDPGLoss
+    optim_actor: torch.optim.Optimizer
+    optim_critic: torch.optim.Optimizer
+    target_update: ForeachSoftUpdate
+    explore: TensorDictSequential  # the actor, then exploration noise and random actions
+
+
+def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
+    """Actor, critic, loss (clipped targets, action penalty), optimisers, soft target update and exploration."""
+    obs_dim, goal_dim, action_dim = task.obs_dim, task.goal_dim, task.action_dim
+    gamma = cfg["gamma"] or 1 - 1 / task.horizon
     obs_norm = RunningNormalizer(obs_dim, clip=cfg["clip_obs"])
     goal_norm = RunningNormalizer(goal_dim, clip=cfg["clip_obs"])
     hidden = cfg["hidden"]
     activation = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[cfg["activation"]]
     spec = env.action_spec_unbatched
     actor = HERActor(
-        MLP(
-            in_features=obs_dim + goal_dim, out_features=task.action_dim, num_cells=hidden, activation_class=activation
-        ),
+        MLP(in_features=obs_dim + goal_dim, out_features=action_dim, num_cells=hidden, activation_class=activation),
         [obs_norm, goal_norm],
         low=spec.space.low,
         high=spec.space.high,
     )
     critic = HERCritic(
         MLP(
-            in_features=obs_dim + goal_dim + task.action_dim,
+            in_features=obs_dim + goal_dim + action_dim,
             out_features=1,
             num_cells=hidden,
             activation_class=activation,
@@ -159,152 +180,195 @@ def main(argv: list[str]) -> dict:
         delay_value=True,
     )
     loss.make_value_estimator(gamma=gamma)
-    optim_actor = torch.optim.Adam(loss.actor_network_params.parameters(), lr=cfg["lr_actor"])
-    optim_critic = torch.optim.Adam(loss.value_network_params.parameters(), lr=cfg["lr_critic"])
-    target_update = ForeachSoftUpdate(loss, eps=cfg["polyak"])
-    explore = TensorDictSequential(actor, HERExploration(noise_std=cfg["noise_std"], random_prob=cfg["random_prob"]))
+    return Agent(
+        obs_norm=obs_norm,
+        goal_norm=goal_norm,
+        actor=actor,
+        loss=loss,
+        optim_actor=torch.optim.Adam(loss.actor_network_params.parameters(), lr=cfg["lr_actor"]),
+        optim_critic=torch.optim.Adam(loss.value_network_params.parameters(), lr=cfg["lr_critic"]),
+        target_update=ForeachSoftUpdate(loss, eps=cfg["polyak"]),
+        explore=TensorDictSequential(actor, HERExploration(noise_std=cfg["noise_std"], random_prob=cfg["random_prob"])),
+    )
 
-    # -- replay buffer with hindsight relabelling ---------------------------------------------------------------
+
+def build_buffer(cfg: dict, task: Task) -> TensorDictReplayBuffer:
+    """The replay buffer; its sampler draws hindsight goals (future achieved goals) and the transform relabels."""
     sampler = HindsightSampler(strategy=cfg["relabel"]["strategy"], k=cfg["relabel"]["k"])
-    buffer = TensorDictReplayBuffer(
+    return TensorDictReplayBuffer(
         storage=IndexSelectStorage(cfg["buffer_size"]),
         sampler=sampler,
-        transform=HindsightRelabel(sampler, reward_fn),
+        transform=HindsightRelabel(sampler, task.reward_fn),
         batch_size=cfg["batch_size"],
     )
 
-    # -- state: fresh, or restored from the checkpoint -----------------------------------------------------------
-    ckpt_dir = out / "checkpoint"
-    start_cycle, env_steps, n_updates, wall, initial_goals = 0, 0, 0, 0.0, []
-    traj_offset = 0  # a new collector counts trajectory ids from 0 again: keep ids unique across resumes
-    next_traj_id = 0
-    if resume:
-        state = torch.load(ckpt_dir / "state.pt", weights_only=False)
-        loss.load_state_dict(state["loss"])
-        optim_actor.load_state_dict(state["optim_actor"])
-        optim_critic.load_state_dict(state["optim_critic"])
-        obs_norm.load_state_dict(state["obs_norm"])
-        goal_norm.load_state_dict(state["goal_norm"])
-        proposer.load_state_dict(state["proposer"])
-        buffer.loads(ckpt_dir / "buffer")
-        torch.set_rng_state(state["torch_rng"])
-        start_cycle, env_steps, n_updates, wall = state["cycle"], state["env_steps"], state["updates"], state["wall"]
-        traj_offset = state["next_traj_id"]
-        initial_goals = torch.load(out / "initial_goals.pt")[:start_cycle]
-        rows = list(csv.DictReader((out / "metrics.csv").open()))
-        rows = [r for r in rows if int(r["cycle"]) <= start_cycle]
-        logger.info("resumed %s at cycle %d", out, start_cycle)
-    else:
-        rows = []
-        if discriminator is not None and cfg["discriminator"]["pretrain_rollouts"] > 0:
-            with torch.no_grad():  # pretraining on states of short random rollouts (thesis section 3.3)
-                random_env = task.make_base(cfg["discriminator"]["pretrain_rollouts"], cfg["seed"])
-                states = random_env.rollout(horizon // 3)["next", "achieved_goal"].reshape(-1, goal_dim)
-            discriminator.pretrain(states, targets, steps=cfg["discriminator"]["pretrain_steps"])
 
-    csv_path = write_csv_atomically(out / "metrics.csv", METRICS, rows)  # a resume keeps the checkpoint's rows
-    wandb_logger = None
-    if cfg["wandb"]:
-        from torchrl.record.loggers import WandbLogger  # optional dependency: pip install 'dcg[wandb]'
+def checkpointed(agent: Agent, proposer: GoalProposer) -> dict[str, Any]:
+    """What a checkpoint holds the state dicts of, by their entry in ``checkpoint/state.pt``."""
+    return {
+        "loss": agent.loss,
+        "optim_actor": agent.optim_actor,
+        "optim_critic": agent.optim_critic,
+        "obs_norm": agent.obs_norm,
+        "goal_norm": agent.goal_norm,
+        "proposer": proposer,
+    }
 
-        wandb_logger = WandbLogger(exp_name=out.name, offline=cfg["wandb_mode"] == "offline", save_dir=str(out))
 
-    eval_goals = torch.cat(list(task.eval_goals.values()))
-    eval_env = make_env(len(eval_goals), FixedGoalProposer(eval_goals))  # built once: hand sims take seconds to build
+def save_checkpoint(
+    run: RunFolder,
+    agent: Agent,
+    proposer: GoalProposer,
+    buffer: TensorDictReplayBuffer,
+    initial_goals: list[torch.Tensor],
+    counters: dict[str, Any],
+) -> None:
+    """``initial_goals.pt``, then ``checkpoint/``: the replay buffer, the state dicts and the loop's ``counters``."""
+    state = {name: obj.state_dict() for name, obj in checkpointed(agent, proposer).items()}
+    run.save_checkpoint(state | counters, buffer=buffer, files={"initial_goals.pt": initial_goals})
 
-    def evaluate() -> dict:  # all goal sets in one batched rollout, then split
-        _, reached = coverage(eval_env, actor, eval_goals, max_steps=horizon)
-        parts = reached.split([len(g) for g in task.eval_goals.values()])
-        return {
-            f"coverage_{name}": part.float().mean().item() for name, part in zip(task.eval_goals, parts, strict=True)
-        }
 
-    def save_checkpoint(cycle: int) -> None:
-        def write(folder: Path) -> None:
-            buffer.dumps(folder / "buffer")
-            torch.save(
-                {
-                    "loss": loss.state_dict(),
-                    "optim_actor": optim_actor.state_dict(),
-                    "optim_critic": optim_critic.state_dict(),
-                    "obs_norm": obs_norm.state_dict(),
-                    "goal_norm": goal_norm.state_dict(),
-                    "proposer": proposer.state_dict(),
-                    "torch_rng": torch.get_rng_state(),
-                    "cycle": cycle,
-                    "env_steps": env_steps,
-                    "updates": n_updates,
-                    "wall": wall,
-                    "next_traj_id": next_traj_id,
-                },
-                folder / "state.pt",
-            )
+def pretrain_discriminator(cfg: dict, task: Task, discriminator: TargetDiscriminator | None) -> None:
+    """Directed HER: the discriminator's first fit, on states of short random rollouts (thesis section 3.3)."""
+    rollouts = cfg["discriminator"]["pretrain_rollouts"]
+    if discriminator is None or rollouts <= 0:
+        return
+    with torch.no_grad():
+        random_env = task.make_base(rollouts, cfg["seed"])
+        states = random_env.rollout(task.horizon // 3)["next", "achieved_goal"].reshape(-1, task.goal_dim)
+    discriminator.pretrain(states, task.targets, steps=cfg["discriminator"]["pretrain_steps"])
 
-        # first: a resume reads only the checkpoint's cycles
-        write_file_atomically(out / "initial_goals.pt", lambda path: torch.save(initial_goals, path))
-        write_folder_atomically(ckpt_dir, write)
 
-    # -- training loop ---------------------------------------------------------------------------------------------
-    # reset_at_each_iter: every cycle's episodes start after proposer.observe saw the previous cycle, so Directed HER's
-    # goals come from the previous iteration (Algorithm 4), not the one before
-    frames = cfg["n_envs"] * horizon
-    collector = Collector(
+def make_collector(cfg: dict, task: Task, env: TransformedEnv, policy: TensorDictSequential, cycles: int) -> Collector:
+    """A collector of ``cycles`` batches, each one episode of every env.
+
+    ``reset_at_each_iter``: every cycle's episodes start after ``proposer.observe`` saw the previous cycle, so
+    Directed HER's goals come from the previous iteration (Algorithm 4), not the one before.
+    """
+    frames = cfg["n_envs"] * task.horizon
+    return Collector(
         env,
-        explore,
+        policy,
         frames_per_batch=frames,
-        total_frames=frames * (cfg["cycles"] - start_cycle),
+        total_frames=frames * cycles,
         reset_at_each_iter=True,
         auto_register_policy_transforms=False,
     )
-    if resume:  # building the collector reset the env (goals drawn) and drew random numbers: restore both again
-        proposer.load_state_dict(state["proposer"])
-        torch.set_rng_state(state["torch_rng"])
-    bar = tqdm(total=cfg["cycles"], initial=start_cycle, disable=not cfg["progress"], desc=out.name)
+
+
+def store(
+    data: TensorDictBase,
+    traj_offset: int,
+    initial_goals: list[torch.Tensor],
+    agent: Agent,
+    proposer: GoalProposer,
+    buffer: TensorDictReplayBuffer,
+) -> int:
+    """Files a cycle's episodes: trajectory ids, initial goals, proposer, normalisers, replay buffer.
+
+    A new collector counts trajectory ids from 0 again: ``traj_offset`` keeps them unique across resumes. Returns
+    the next free trajectory id.
+    """
+    data["collector", "traj_ids"] += traj_offset
+    next_traj_id = int(data["collector", "traj_ids"].max()) + 1
+    goals = data["desired_goal"]
+    initial_goals.append(goals[..., 0, :].reshape(-1, goals.shape[-1]).clone())
+    proposer.observe(data)
+    agent.obs_norm.update(data["observation"])
+    agent.goal_norm.update(torch.cat([data["desired_goal"], data["next", "achieved_goal"]]))
+    buffer.extend(data.reshape(-1))
+    return next_traj_id
+
+
+def update(agent: Agent, batch: TensorDictBase) -> TensorDictBase:
+    """One DDPG step on a batch: both losses, one backward, both optimisers, the soft target update."""
+    losses = agent.loss(batch)
+    agent.optim_actor.zero_grad()
+    agent.optim_critic.zero_grad()
+    (losses["loss_actor"] + losses["loss_value"]).backward()  # the actor loss sees detached critic params
+    agent.optim_actor.step()
+    agent.optim_critic.step()
+    agent.target_update.step()
+    return losses
+
+
+def train(agent: Agent, buffer: TensorDictReplayBuffer, updates: int) -> tuple[TensorDictBase, TensorDictBase]:
+    """``updates`` DDPG steps on batches sampled (and relabelled) from the buffer; the last losses and batch."""
+    for _ in range(updates):
+        batch = buffer.sample()
+        losses = update(agent, batch)
+    return losses, batch
+
+
+def evaluate(eval_env: TransformedEnv, actor: HERActor, task: Task) -> dict[str, float]:
+    """The deterministic policy's coverage of each evaluation goal set: all sets in one batched rollout, then split."""
+    goals = torch.cat(list(task.eval_goals.values()))
+    _, reached = coverage(eval_env, actor, goals, max_steps=task.horizon)
+    parts = reached.split([len(g) for g in task.eval_goals.values()])
+    return {f"coverage_{name}": part.float().mean().item() for name, part in zip(task.eval_goals, parts, strict=True)}
+
+
+def train_metrics(
+    data: TensorDictBase, losses: TensorDictBase, batch: TensorDictBase, proposer: GoalProposer
+) -> dict[str, float | str]:
+    """The metrics of a cycle's collection and its last update."""
+    return {
+        "train_success": data["next", "success"].any(-2).float().mean().item(),
+        "loss_actor": losses["loss_actor"].item(),
+        "loss_critic": losses["loss_value"].item(),
+        "disc_accuracy": (getattr(proposer, "last_fit", None) or {}).get("accuracy", ""),
+        "relabelled": batch["relabelled"].float().mean().item(),
+    }
+
+
+def main(argv: list[str]) -> dict:
+    cfg = load_her_config(argv)
+    run = RunFolder.start(cfg, METRICS, step="cycle")  # config.yaml, or the checkpoint to resume; seeds torch
+
+    task = build_task(cfg)
+    proposer, discriminator = build_proposer(cfg, task)
+    env = make_env(cfg, task, cfg["n_envs"], proposer, cfg["workers"])
+    agent = build_agent(cfg, task, env)
+    buffer = build_buffer(cfg, task)
+
+    # -- state: fresh, or restored from the checkpoint -----------------------------------------------------------
+    env_steps, n_updates, wall, initial_goals, traj_offset, next_traj_id = 0, 0, 0.0, [], 0, 0
+    if run.resumed:
+        run.restore(buffer=buffer, **checkpointed(agent, proposer))  # and torch's random state
+        state = run.state
+        env_steps, n_updates, wall = state["env_steps"], state["updates"], state["wall"]
+        traj_offset = state["next_traj_id"]  # a new collector counts trajectory ids from 0 again
+        initial_goals = run.load("initial_goals.pt")[: run.done]
+    else:
+        pretrain_discriminator(cfg, task, discriminator)
+    eval_env = make_eval_env(cfg, task)
+
+    # -- training loop ---------------------------------------------------------------------------------------------
+    collector = make_collector(cfg, task, env, agent.explore, cycles=cfg["cycles"] - run.done)
+    run.restore(proposer=proposer)  # building the collector reset the env (goals drawn) and drew random numbers
+    bar = tqdm(total=cfg["cycles"], initial=run.done, disable=not cfg["progress"], desc=run.path.name)
     t0 = time.perf_counter() - wall
     metrics = {}
-    for cycle, data in enumerate(collector, start=start_cycle):
-        data["collector", "traj_ids"] += traj_offset
-        next_traj_id = int(data["collector", "traj_ids"].max()) + 1
-        initial_goals.append(data["desired_goal"][..., 0, :].reshape(-1, goal_dim).clone())
-        proposer.observe(data)
-        obs_norm.update(data["observation"])
-        goal_norm.update(torch.cat([data["desired_goal"], data["next", "achieved_goal"]]))
-        buffer.extend(data.reshape(-1))
+    for cycle, data in enumerate(collector, start=run.done + 1):
+        next_traj_id = store(data, traj_offset, initial_goals, agent, proposer, buffer)
         env_steps += data.numel()
-        for _ in range(cfg["updates"]):
-            batch = buffer.sample()
-            losses = loss(batch)
-            optim_actor.zero_grad()
-            optim_critic.zero_grad()
-            (losses["loss_actor"] + losses["loss_value"]).backward()  # the actor loss sees detached critic params
-            optim_actor.step()
-            optim_critic.step()
-            n_updates += 1
-            target_update.step()
+        losses, batch = train(agent, buffer, cfg["updates"])
+        n_updates += cfg["updates"]
         wall = time.perf_counter() - t0
-        done_cycle = cycle + 1
-        if done_cycle % cfg["eval_every"] == 0 or done_cycle == cfg["cycles"]:
+        if cycle % cfg["eval_every"] == 0 or cycle == cfg["cycles"]:
             metrics = {
-                "cycle": done_cycle,
+                "cycle": cycle,
                 "env_steps": env_steps,
                 "updates": n_updates,
                 "wall_s": round(wall, 2),
-                **evaluate(),
-                "train_success": data["next", "success"].any(-2).float().mean().item(),
-                "loss_actor": losses["loss_actor"].item(),
-                "loss_critic": losses["loss_value"].item(),
-                "disc_accuracy": (getattr(proposer, "last_fit", None) or {}).get("accuracy", ""),
-                "relabelled": batch["relabelled"].float().mean().item(),
+                **evaluate(eval_env, agent.actor, task),
+                **train_metrics(data, losses, batch, proposer),
             }
-            with csv_path.open("a", newline="") as f:
-                csv.DictWriter(f, fieldnames=METRICS).writerow(metrics)
-            if wandb_logger is not None:
-                for k, v in metrics.items():
-                    if isinstance(v, float):
-                        wandb_logger.log_scalar(k, v, step=env_steps)
+            run.log(metrics, step=env_steps)
             bar.set_postfix({k[9:]: f"{v:.2f}" for k, v in metrics.items() if k.startswith("coverage_")})
-        if done_cycle % cfg["checkpoint_every"] == 0 or done_cycle == cfg["cycles"]:
-            save_checkpoint(done_cycle)
+        if cycle % cfg["checkpoint_every"] == 0 or cycle == cfg["cycles"]:
+            counters = {"cycle": cycle, "env_steps": env_steps, "updates": n_updates, "wall": wall}
+            save_checkpoint(run, agent, proposer, buffer, initial_goals, counters | {"next_traj_id": next_traj_id})
         bar.update(1)
     collector.shutdown()
     bar.close()

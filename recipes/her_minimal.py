@@ -1,10 +1,10 @@
-"""A stock TorchRL loop with dcg's goal layer: DDPG + hindsight relabelling on CrossGrid, in well under a minute.
+"""A stock TorchRL loop with dcg's goal layer: DDPG + hindsight relabelling on CrossGrid, in a short run.
 
 Collector -> TransformedEnv(CrossGrid, ResetGoal(uniform proposer)) -> TensorDictReplayBuffer(HindsightSampler,
 Compose(HindsightRelabel, CatTensors)) -> DDPGLoss. Nothing here is specific to dcg except the three goal pieces;
 the full Directed HER recipe builds on the same skeleton.
 
-    python recipes/her_minimal.py                # about 20 s on 2 cores
+    python recipes/her_minimal.py                # 20 cycles of 8 episodes
     python recipes/her_minimal.py --cycles 3     # a smoke run
 """
 

@@ -19,8 +19,8 @@ Two commands::
     python -m dcg.envs.hand_render --out docs/hand            # reach_start, reach_targets, block_start, block_targets
     python -m dcg.envs.hand_render --run results/her/<run> --out <dir> [--cycles-per-epoch K]
 
-The second reads a ``recipes/her.py`` run folder and draws, per epoch of ``K`` cycles, its best initial goal
-(:func:`render_run`).
+The second reads a ``recipes/her.py`` run folder (:func:`dcg.runs.load_her_run`) and draws, per epoch of ``K``
+cycles, its best initial goal (:func:`render_run`).
 
 Rendering needs an OpenGL backend. Before the first rendering context is made (:func:`check_rendering`, which every
 render here calls first), ``MUJOCO_GL`` is set to ``egl`` unless the user has set it (``MUJOCO_GL=osmesa`` or
@@ -38,14 +38,15 @@ import argparse
 import importlib
 import logging
 import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-import yaml
 from matplotlib.figure import Figure
+
+from dcg.runs import load_her_run, select_epoch_goals
 
 __all__ = [
     "BLOCK_ID",
@@ -55,14 +56,12 @@ __all__ = [
     "REACH_ID",
     "check_rendering",
     "image_grid",
-    "load_run",
     "make_render_env",
     "render_goal",
     "render_run",
     "render_start",
     "RenderError",
     "rendering_available",
-    "select_epoch_goals",
     "thumbs_up_target_pose",
     "write_hand_pictures",
 ]
@@ -581,125 +580,6 @@ def write_hand_pictures(out: str | Path, *, size: int = DEFAULT_SIZE, n_targets:
 
 
 # -- runs -----------------------------------------------------------------------------------------------------------
-def _discriminator_from_state(state: Mapping[str, Any], goal_dim: int) -> Any:
-    """A :class:`~dcg.modules.TargetDiscriminator` rebuilt from its state dict (hidden sizes read off the weights)."""
-    from dcg.modules.discriminator import TargetDiscriminator
-
-    weights = sorted(
-        (int(key.split(".")[1]), value)
-        for key, value in state.items()
-        if key.startswith("net.") and key.endswith(".weight")
-    )
-    if not weights or int(weights[0][1].shape[1]) != goal_dim:
-        raise ValueError(f"the discriminator state does not hold a net for goals of size {goal_dim}.")
-    hidden = tuple(int(w.shape[0]) for _, w in weights[:-1])
-    discriminator = TargetDiscriminator(goal_dim, hidden=hidden)
-    discriminator.load_state_dict(dict(state))
-    discriminator.eval()
-    return discriminator
-
-
-def load_run(run_dir: str | Path) -> dict[str, Any]:
-    """What :func:`render_run` needs from a ``recipes/her.py`` run folder.
-
-    Reads ``config.yaml`` (``env``: the gym id; ``targets_file``), ``initial_goals.pt`` (a list with one ``[n_envs,
-    goal_dim]`` tensor per cycle: the goals the cycle's episodes started with) and, when present,
-    ``checkpoint/state.pt``, whose ``state["proposer"]["discriminator"]`` (a Directed HER run) is rebuilt as a
-    :class:`~dcg.modules.TargetDiscriminator`. The training targets are ``targets_file``'s (``train`` entry, or the
-    tensor) when that file exists, else the shipped set of the env (:func:`~dcg.envs.hand_targets.load_hand_targets`).
-
-    Args:
-        run_dir (str or Path): the run folder.
-
-    Returns:
-        ``{"env": str, "config": dict, "initial_goals": list of tensors, "discriminator": module or None,
-        "targets": tensor [m, goal_dim]}``.
-
-    Raises:
-        FileNotFoundError: if ``config.yaml`` or ``initial_goals.pt`` is missing.
-        ValueError: if the run's env is not a hand env, or the goals are mis-shaped.
-    """
-    from dcg.envs.hand_targets import load_hand_targets
-
-    run_dir = Path(run_dir)
-    for name in ("config.yaml", "initial_goals.pt"):
-        if not (run_dir / name).is_file():
-            raise FileNotFoundError(f"{run_dir / name} is missing: pass a recipes/her.py run folder.")
-    config = yaml.safe_load((run_dir / "config.yaml").read_text()) or {}
-    env_id = config.get("env")
-    if env_id not in (REACH_ID, BLOCK_ID):
-        raise ValueError(f"{run_dir} ran env={env_id!r}; hand pictures need {REACH_ID!r} or {BLOCK_ID!r}.")
-    goal_dim = 15 if env_id == REACH_ID else 7
-    initial_goals = torch.load(run_dir / "initial_goals.pt", weights_only=True)
-    if isinstance(initial_goals, torch.Tensor):
-        initial_goals = list(initial_goals)
-    if not initial_goals or any(
-        not isinstance(g, torch.Tensor) or g.ndim != 2 or g.shape[1] != goal_dim for g in initial_goals
-    ):
-        raise ValueError(f"{run_dir / 'initial_goals.pt'} must be a non-empty list of [n_envs, {goal_dim}] tensors.")
-    discriminator = None
-    state_path = run_dir / "checkpoint" / "state.pt"
-    if state_path.is_file():
-        state = torch.load(state_path, weights_only=False, map_location="cpu")  # the recipe's own pickle
-        d_state = (state.get("proposer") or {}).get("discriminator") if isinstance(state, Mapping) else None
-        if d_state is not None:
-            discriminator = _discriminator_from_state(d_state, goal_dim)
-    targets_file = config.get("targets_file")
-    if targets_file and Path(targets_file).is_file():
-        loaded = torch.load(targets_file, weights_only=True)
-        targets = loaded["train"] if isinstance(loaded, Mapping) else loaded
-    else:
-        targets = load_hand_targets(env_id)["train"]
-    return {
-        "env": env_id,
-        "config": config,
-        "initial_goals": [g.detach().cpu().float() for g in initial_goals],
-        "discriminator": discriminator,
-        "targets": targets.float(),
-    }
-
-
-def select_epoch_goals(
-    initial_goals: Sequence[torch.Tensor],
-    cycles_per_epoch: int,
-    score: Callable[[torch.Tensor], torch.Tensor],
-) -> list[dict[str, Any]]:
-    """Per epoch (``cycles_per_epoch`` consecutive cycles; the last epoch may be shorter), its best initial goal.
-
-    Args:
-        initial_goals (sequence of tensor [n, d]): the initial goals of each cycle.
-        cycles_per_epoch (int): cycles per epoch, ``>= 1``.
-        score (callable): ``score(goals [N, d]) -> [N]``; higher is better.
-
-    Returns:
-        one dict per epoch with goals: ``{"epoch": e (from 1), "cycle": the goal's cycle (from 1), "goal":
-        tensor [d], "score": float}``.
-
-    Examples:
-        >>> import torch
-        >>> from dcg.envs.hand_render import select_epoch_goals
-        >>> goals = [torch.tensor([[0.0], [3.0]]), torch.tensor([[1.0], [2.0]]), torch.tensor([[5.0], [4.0]])]
-        >>> [(s["epoch"], s["cycle"], s["score"]) for s in select_epoch_goals(goals, 2, lambda g: g[:, 0])]
-        [(1, 1, 3.0), (2, 3, 5.0)]
-    """
-    if isinstance(cycles_per_epoch, bool) or not isinstance(cycles_per_epoch, int) or cycles_per_epoch < 1:
-        raise ValueError(f"cycles_per_epoch must be an int >= 1, got {cycles_per_epoch!r}.")
-    selected = []
-    for e, start in enumerate(range(0, len(initial_goals), cycles_per_epoch), start=1):
-        chunk = list(initial_goals[start : start + cycles_per_epoch])
-        goals = torch.cat(chunk)
-        if len(goals) == 0:  # nothing to choose from in this epoch
-            continue
-        cycles = torch.cat([torch.full((len(g),), start + k + 1) for k, g in enumerate(chunk)])
-        with torch.no_grad():
-            scores = torch.as_tensor(score(goals)).reshape(-1).float()
-        if scores.shape != (len(goals),):
-            raise RuntimeError(f"score returned {tuple(scores.shape)} for {len(goals)} goals.")
-        best = int(torch.nan_to_num(scores, nan=-float("inf")).argmax())
-        selected.append({"epoch": e, "cycle": int(cycles[best]), "goal": goals[best], "score": float(scores[best])})
-    return selected
-
-
 def render_run(
     run_dir: str | Path,
     out: str | Path,
@@ -719,7 +599,9 @@ def render_run(
     hand; block goals as the target cube.
 
     Args:
-        run_dir (str or Path): the run folder (:func:`load_run`).
+        run_dir (str or Path): a hand run's folder (:func:`dcg.runs.load_her_run`); its training targets are those
+            of its ``targets_file`` when that file exists, else the shipped set of its env
+            (:func:`~dcg.envs.hand_targets.load_hand_targets`).
         out (str or Path): the output folder (created if missing).
 
     Keyword Args:
@@ -729,10 +611,22 @@ def render_run(
 
     Returns:
         the written PNG, ``out/<run folder name>_initial_goals.png``.
+
+    Raises:
+        FileNotFoundError: if the run's ``config.yaml`` or ``initial_goals.pt`` is missing.
+        ValueError: if the run's env is not a hand env, or its goals are not of that env's size.
     """
+    from dcg.envs.hand_targets import load_hand_targets
+
     run_dir, out = Path(run_dir), Path(out)
-    run = load_run(run_dir)
-    discriminator, targets = run["discriminator"], run["targets"]
+    run = load_her_run(run_dir)
+    if run["env"] not in (REACH_ID, BLOCK_ID):
+        raise ValueError(f"{run_dir} ran env={run['env']!r}; hand pictures need {REACH_ID!r} or {BLOCK_ID!r}.")
+    goal_dim = 15 if run["env"] == REACH_ID else 7
+    if run["initial_goals"][0].shape[1] != goal_dim:
+        raise ValueError(f"{run_dir / 'initial_goals.pt'} must hold [n_envs, {goal_dim}] tensors for {run['env']}.")
+    discriminator = run["discriminator"]
+    targets = run["targets"] if run["targets"] is not None else load_hand_targets(run["env"])["train"].float()
     if discriminator is not None:
 
         def score(goals: torch.Tensor) -> torch.Tensor:

@@ -1,4 +1,5 @@
-# DDPG + HER (OpenAI baselines defaults, shared/REFERENCE.md section 5) with a choice of initial-goal proposer.
+# DDPG + HER with a choice of initial-goal proposer. Defaults: OpenAI baselines' HER (baselines/her/experiment/config.py;
+# Plappert et al. 2018, "Multi-Goal Reinforcement Learning", arXiv:1802.09464), polyak adapted below.
 # Override any entry on the command line: python recipes/her.py goals=targets seed=3 cycles=50
 env: crossgrid          # crossgrid | mazegrid | a gymnasium GoalEnv id (then give targets_file)
 targets_file: null      # gymnasium ids: torch file of a [m, goal_dim] tensor or {train: ..., validation: ...}

@@ -2,7 +2,7 @@
 # each measured on CrossGrid with goals=uniform, 6000 updates (docs/results.md, "Choosing the grid settings"):
 # with baselines' defaults whole-space coverage stayed at 0.05-0.2; with these it reached 0.65 and target coverage 1.0.
 base: her.yaml
-hidden: [64, 64]        # 2-D goals: small nets, about 3x more updates per second than 3 x 256
+hidden: [64, 64]        # 2-D goals: small nets, cheaper updates than 3 x 256 (timings: docs/benchmarks.md)
 activation: tanh        # what the runs in docs/results.md used (torchrl MLP's default); baselines uses relu
 buffer_size: 200000     # a run stores at most 90,000 transitions; checkpoints dump the whole storage
 updates: 200            # per cycle of 10 episodes (1500 steps)

@@ -22,16 +22,15 @@ from dcg.envs.hand_render import (  # noqa: E402
     RenderError,
     check_rendering,
     image_grid,
-    load_run,
     make_render_env,
     render_goal,
     render_start,
-    select_epoch_goals,
     thumbs_up_target_pose,
 )
 from dcg.envs.hand_targets import load_hand_targets  # noqa: E402
 from dcg.modules import TargetDiscriminator  # noqa: E402
 from dcg.proposers import DirectedHERProposer  # noqa: E402
+from dcg.runs import load_her_run, select_epoch_goals  # noqa: E402
 
 SIZE = 128
 
@@ -163,6 +162,26 @@ def _fake_run(root: Path, env_id: str, initial_goals: list[torch.Tensor], propos
     return root
 
 
+def test_load_her_run_rebuilds_the_discriminator_and_reads_the_targets_file(tmp_path: Path) -> None:
+    targets = load_hand_targets(REACH_ID)["train"]
+    torch.manual_seed(0)
+    discriminator = TargetDiscriminator(15, hidden=(8, 4))
+    discriminator.fit(targets, targets + 0.05, steps=20, batch_size=32)
+    goals = [targets[c : c + 2].double() for c in range(3)]  # saved as float64: read back as float32
+    run = _fake_run(tmp_path / "run", REACH_ID, goals, DirectedHERProposer(discriminator, targets, seed=0))
+    torch.save({"train": targets[:4].double(), "validation": targets[4:6]}, tmp_path / "targets.pt")
+    config = yaml.safe_load((run / "config.yaml").read_text()) | {"targets_file": str(tmp_path / "targets.pt")}
+    (run / "config.yaml").write_text(yaml.safe_dump(config))
+    loaded = load_her_run(run)
+    assert loaded["config"]["goals"] == "directed" and all(g.dtype == torch.float32 for g in loaded["initial_goals"])
+    assert loaded["discriminator"].hidden == (8, 4) and not loaded["discriminator"].training
+    assert torch.allclose(loaded["discriminator"].rate(targets), discriminator.rate(targets))
+    assert loaded["targets"].dtype == torch.float32 and torch.equal(loaded["targets"], targets[:4])
+    torch.save([torch.zeros(2, 15), torch.zeros(2, 7)], run / "initial_goals.pt")
+    with pytest.raises(ValueError, match="non-empty list"):
+        load_her_run(run)
+
+
 def test_run_command_with_a_discriminator(tmp_path: Path) -> None:
     _gl_or_skip()
     targets = load_hand_targets(REACH_ID)["train"]
@@ -174,8 +193,8 @@ def test_run_command_with_a_discriminator(tmp_path: Path) -> None:
     goals[3][1] = targets[4]  # a training target among the initial goals: drawn posed
     run = _fake_run(tmp_path / "reach_directed_s0", REACH_ID, goals, proposer)
 
-    loaded = load_run(run)
-    assert loaded["env"] == REACH_ID and len(loaded["initial_goals"]) == 5
+    loaded = load_her_run(run)
+    assert loaded["env"] == REACH_ID and len(loaded["initial_goals"]) == 5 and loaded["targets"] is None
     assert loaded["discriminator"].hidden == (8,)
     probe = torch.cat(goals)
     assert torch.allclose(loaded["discriminator"].rate(probe), discriminator.rate(probe))
@@ -198,20 +217,23 @@ def test_run_command_without_a_discriminator_takes_the_goal_nearest_the_targets(
     far = torch.cat([mean[:3] + 0.1, torch.tensor([1.0, 0.0, 0.0, 0.0])])
     goals = [torch.stack([far, mean + 0.01, far]), torch.stack([far, far, mean])]
     run = _fake_run(tmp_path / "block_targets_s0", BLOCK_ID, goals)
-    loaded = load_run(run)
+    loaded = load_her_run(run)
     assert loaded["discriminator"] is None
-    selected = select_epoch_goals(loaded["initial_goals"], 1, lambda g: -(g - loaded["targets"].mean(0)).norm(dim=-1))
+    selected = select_epoch_goals(loaded["initial_goals"], 1, lambda g: -(g - mean).norm(dim=-1))
     assert torch.equal(selected[0]["goal"], mean + 0.01) and torch.equal(selected[1]["goal"], mean)
     path = hand_render.render_run(run, tmp_path / "out", size=48)
     assert path.stat().st_size > 1000
 
 
-def test_load_run_rejects_other_runs(tmp_path: Path) -> None:
+def test_run_pictures_reject_other_runs(tmp_path: Path) -> None:
     run = _fake_run(tmp_path / "grid", "crossgrid", [torch.zeros(2, 2)])
     with pytest.raises(ValueError, match="hand pictures need"):
-        load_run(run)
+        hand_render.render_run(run, tmp_path / "out")
+    wrong = _fake_run(tmp_path / "reach", REACH_ID, [torch.zeros(2, 7)])
+    with pytest.raises(ValueError, match=r"\[n_envs, 15\] tensors"):
+        hand_render.render_run(wrong, tmp_path / "out")
     with pytest.raises(FileNotFoundError, match="config.yaml is missing"):
-        load_run(tmp_path)
+        hand_render.render_run(tmp_path, tmp_path / "out")
     with pytest.raises(SystemExit) as exit_info:  # the command says so without a traceback
         hand_render.main(["--run", str(run), "--out", str(tmp_path / "out")])
     assert exit_info.value.code == 2
