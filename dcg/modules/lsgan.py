@@ -14,7 +14,7 @@ the good goals. These are the defaults here: ``a = -1, b = 1, c = 1``. (Mao et a
 0-1 coding; their ``a = -1, b = 1, c = 0`` minimises the Pearson chi-square divergence; neither is GoalGAN's.)
 
 Architecture and optimisation follow the published code: generator ``noise_dim = 4`` -> 2 x 256 ReLU -> ``tanh``;
-discriminator 2 x 128 leaky ReLU (slope 0.2) -> 1 linear score; Xavier-uniform weights and zero biases; RMSProp
+discriminator 2 x 128 leaky ReLU (slope 0.2, ``disc_slope``) -> 1 linear score; Xavier-uniform weights and zero biases; RMSProp
 with learning rate ``1e-3`` for both nets (``alpha = 0.9``, TensorFlow's RMSProp decay). The GAN works in the
 normalised goal space ``[-1, 1]^goal_dim`` (the affine image of the box ``[low, high]``): the generator's ``tanh``
 output is that space, and the discriminator sees goals normalised the same way.
@@ -156,8 +156,9 @@ class LSGAN(nn.Module):
         high (float or tensor [goal_dim]): the upper corner, ``> low`` everywhere.
         noise_dim (int): the size of the generator's Gaussian input. Default ``4``.
         gen_hidden (sequence of int): the generator's hidden sizes (ReLU). Default ``(256, 256)``.
-        disc_hidden (sequence of int): the discriminator's hidden sizes (leaky ReLU, slope 0.2). Default
-            ``(128, 128)``.
+        disc_hidden (sequence of int): the discriminator's hidden sizes (leaky ReLU). Default ``(128, 128)``.
+        disc_slope (float): the negative slope of the discriminator's leaky ReLUs, in ``[0, 1)``. Default ``0.2``
+            (GoalGAN's reference code, rllab-curriculum's maze experiments, uses ``0.1``).
         lr (float): RMSProp's learning rate for both nets. Default ``1e-3``.
         a (float): the discriminator's target for bad and generated goals. Default ``-1``.
         b (float): its target for good goals, ``!= a``. Default ``1``.
@@ -192,6 +193,7 @@ class LSGAN(nn.Module):
         noise_dim: int = 4,
         gen_hidden: Sequence[int] = (256, 256),
         disc_hidden: Sequence[int] = (128, 128),
+        disc_slope: float = 0.2,
         lr: float = 1e-3,
         a: float = -1.0,
         b: float = 1.0,
@@ -206,6 +208,8 @@ class LSGAN(nn.Module):
         disc_hidden = _check_hidden(disc_hidden, "disc_hidden")
         if isinstance(lr, bool) or not isinstance(lr, (int, float)) or not 0 < lr < float("inf"):
             raise ValueError(f"lr must be a positive finite number, got {lr!r}.")
+        if isinstance(disc_slope, bool) or not isinstance(disc_slope, (int, float)) or not 0 <= disc_slope < 1:
+            raise ValueError(f"disc_slope must be a number in [0, 1), got {disc_slope!r}.")
         a, b, c = _check_number(a, "a"), _check_number(b, "b"), _check_number(c, "c")
         if a == b:
             raise ValueError(f"a and b must differ (the targets of bad and good goals), got a = b = {a}.")
@@ -221,7 +225,8 @@ class LSGAN(nn.Module):
         self.register_buffer("high", high_t)
         self.generator = _mlp((noise_dim, *gen_hidden, goal_dim), nn.ReLU)
         self.generator.append(nn.Tanh())
-        self.discriminator = _mlp((goal_dim, *disc_hidden, 1), nn.LeakyReLU, negative_slope=0.2)
+        self.disc_slope = float(disc_slope)
+        self.discriminator = _mlp((goal_dim, *disc_hidden, 1), nn.LeakyReLU, negative_slope=self.disc_slope)
         if device is not None:
             self.to(device)
         # TensorFlow's RMSProp (the published code) decays the squared gradients with 0.9; torch's default is 0.99

@@ -497,6 +497,27 @@ class GoalGANProposer(GoalProposer):
         stored = labels == (MASTERED if self.store == "mastered" else INTERMEDIATE)
         self.buffer.add(self.normalize(goals[stored]))
 
+    def add_visited(self, states: torch.Tensor) -> int:
+        """Store states the current policy visits in the goal buffer, kept ``min_distance`` apart from it and each
+        other; returns how many were stored.
+
+        GoalGAN's reference code does this every iteration (``add_on_policy`` in rllab-curriculum's
+        ``maze_gan_algo.py``: states of the current policy's rollouts towards uniform goals), so that the replayed
+        goals cover what the policy already reaches. The goal set changes at the next :meth:`refresh`.
+
+        Args:
+            states (tensor [k, goal_dim]): achieved goals (goal units), finite; ``k = 0`` is accepted.
+
+        Examples:
+            >>> import torch
+            >>> from dcg.proposers import GoalGANProposer
+            >>> proposer = GoalGANProposer(-1.0, 1.0, goal_dim=2, min_distance=0.1, seed=0)
+            >>> proposer.add_visited(torch.tensor([[0.0, 0.0], [0.01, 0.0], [0.5, 0.5]]))  # the second is too close
+            2
+        """
+        states = check_goals(states, "states", goal_dim=self.goal_dim, allow_empty=True).cpu().float()
+        return self.buffer.add(self.normalize(states))
+
     # -- pretraining ----------------------------------------------------------------------------------------------
     def pretrain(self, states: torch.Tensor, *, iterations: int | None = None) -> dict[str, float]:
         """Pretrain the GAN on states the initial policy reaches, all labelled good; then build a new goal set.

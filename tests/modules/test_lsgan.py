@@ -152,3 +152,16 @@ def test_bad_arguments() -> None:
         gan.train(torch.zeros(4, 3), torch.ones(4), iterations=1)
     with pytest.raises(ValueError, match="finite"):
         gan.train(torch.full((4, 2), float("nan")), torch.ones(4), iterations=1)
+
+
+def test_discriminator_slope():
+    gan = LSGAN(2, low=-1.0, high=1.0, disc_slope=0.1)
+    slopes = [m.negative_slope for m in gan.discriminator if isinstance(m, torch.nn.LeakyReLU)]
+    assert slopes == [0.1, 0.1]
+    assert [m.negative_slope for m in LSGAN(2, low=-1.0, high=1.0).discriminator if hasattr(m, "negative_slope")] == [
+        0.2,
+        0.2,
+    ]
+    for bad in (-0.1, 1.0, "x", True):
+        with pytest.raises(ValueError, match="disc_slope"):
+            LSGAN(2, low=-1.0, high=1.0, disc_slope=bad)

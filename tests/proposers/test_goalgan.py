@@ -320,3 +320,19 @@ def test_bad_arguments() -> None:
         proposer.observe(TensorDict({("next", "success"): torch.zeros(3, 1, dtype=torch.bool)}, [3]))
     with pytest.raises(KeyError, match="success"):
         proposer.observe(TensorDict({"desired_goal": torch.zeros(3, 2)}, [3]))
+
+
+def test_add_visited_keeps_the_buffer_distance_like_a_greedy_loop():
+    """On-policy states (the reference's ``add_on_policy``) enter the buffer greedily, min_distance apart (in the
+    normalised goal space: half-widths), against a slow obvious reference."""
+    proposer = GoalGANProposer(-2.0, 2.0, goal_dim=2, min_distance=0.1, seed=0)
+    states = torch.rand(200, 2, generator=torch.Generator().manual_seed(1)) * 4 - 2
+    kept: list[torch.Tensor] = []
+    for s in states / 2.0:  # the box [-2, 2] maps onto [-1, 1]
+        if all(float((s - k).norm()) >= 0.1 for k in kept):
+            kept.append(s)
+    assert proposer.add_visited(states) == len(kept)
+    assert proposer.add_visited(states) == 0  # all already covered
+    assert proposer.add_visited(torch.empty(0, 2)) == 0
+    with pytest.raises(ValueError, match="states"):
+        proposer.add_visited(torch.zeros(3, 3))
