@@ -15,8 +15,7 @@ the good goals. These are the defaults here: ``a = -1, b = 1, c = 1``. (Mao et a
 
 Architecture and optimisation follow the published code: generator ``noise_dim = 4`` -> 2 x 256 ReLU -> ``tanh``;
 discriminator 2 x 128 leaky ReLU (slope 0.2, ``disc_slope``) -> 1 linear score; Xavier-uniform weights, zero biases;
-RMSProp
-with learning rate ``1e-3`` for both nets (``alpha = 0.9``, TensorFlow's RMSProp decay). The GAN works in the
+RMSProp with learning rate ``1e-3`` for both nets (``alpha = 0.9``, TensorFlow's RMSProp decay). The GAN works in the
 normalised goal space ``[-1, 1]^goal_dim`` (the affine image of the box ``[low, high]``): the generator's ``tanh``
 output is that space, and the discriminator sees goals normalised the same way.
 """
