@@ -1,24 +1,30 @@
-"""A recipe run's folder: its config, its metrics, its checkpoint, and resuming from it.
+"""A recipe run's folder: its config, its metrics, its checkpoints, and resuming from them.
 
 ``recipes/her.py`` and ``recipes/goalgan.py`` write one folder per run:
 
-* ``config.yaml``: the run's config; ``resume=<folder>`` reads it back (:func:`dcg.config.load_config`);
+* ``config.yaml``: the run's config; ``resume=<folder>`` reads it back (:func:`dcg.config.load_config`) and goes on
+  in ``<folder>``, wherever the run was first written;
 * ``metrics.csv``: one row per evaluation (and, with ``wandb=true``, the same floats to a
   :class:`~torchrl.record.loggers.WandbLogger` saving to the folder);
 * history files such as ``initial_goals.pt`` or ``goals.pt``: what the curriculum did, for the plots;
 * ``checkpoint/``: ``state.pt`` (the nets, optimisers and proposer state dicts, the counters and torch's random
   state) and, for HER, the replay buffer (``buffer/``): everything a resume needs to go on exactly as an
-  uninterrupted run would.
+  uninterrupted run would. With ``keep_checkpoints=k`` the ``k - 1`` previous ones are kept next to it, as
+  ``checkpoint.<step><n>/`` (``checkpoint.cycle8/``).
 
 :class:`RunFolder` does that plumbing. A checkpoint is written after the history files it covers, each replaced
 only once complete (:mod:`dcg.checkpoint`), so an interruption leaves the previous checkpoint whole and the history
-files at least as long as it; a resume keeps the metrics rows and history entries up to the checkpoint's step.
+files at least as long as it; a resume reads the newest checkpoint that can be read (falling back to an older one
+when it is damaged), and keeps the metrics rows and history entries up to its step. Everything is read with
+``torch.load(..., weights_only=True)`` and buffer dumps are vetted first (:func:`dcg.checkpoint.check_dump`): a run
+folder from someone else cannot run code.
 """
 
 from __future__ import annotations
 
 import csv
 import logging
+import shutil
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -26,7 +32,17 @@ from typing import Any
 import torch
 import yaml
 
-from dcg.checkpoint import write_csv_atomically, write_file_atomically, write_folder_atomically
+from dcg.checkpoint import (
+    CheckpointError,
+    check_dump,
+    checkpoint_folders,
+    file_sizes,
+    load_plain,
+    write_csv_atomically,
+    write_file_atomically,
+    write_folder_atomically,
+)
+from dcg.config import ConfigError
 
 __all__ = ["RunFolder", "seed_process"]
 
@@ -58,7 +74,7 @@ def seed_process(seed: int) -> None:
 
 
 class RunFolder:
-    """The folder of one recipe run: config, metrics rows, history files, checkpoint and resume.
+    """The folder of one recipe run: config, metrics rows, history files, checkpoints and resume.
 
     Build it with :meth:`start` from a recipe's config, or directly and then call :meth:`create` (a new run) or
     :meth:`resume` (a run with a checkpoint).
@@ -71,29 +87,37 @@ class RunFolder:
     Keyword Args:
         step (str): the column counting the run's progress (``"cycle"``, ``"iteration"``); the checkpointed state
             holds it under the same name, and a resume keeps the metrics rows up to its value.
+        keep_checkpoints (int): how many checkpoints the folder keeps, ``>= 1``: ``checkpoint/`` and the
+            ``keep_checkpoints - 1`` before it (``checkpoint.<step><n>/``), for a resume to fall back on when the
+            newest cannot be read. Default ``1``.
         wandb (bool): also log each row's floats to a :class:`~torchrl.record.loggers.WandbLogger` named after the
             folder (``pip install 'dcg[wandb]'``). Default ``False``.
         wandb_mode (str): ``"offline"`` (default) or any other value for online.
 
     Attributes:
         path (Path): the run folder.
-        checkpoint_dir (Path): ``path / "checkpoint"``.
+        checkpoint_dir (Path): ``path / "checkpoint"``, where the newest checkpoint is written.
         state (dict or None): the checkpointed state of a resumed run (see :meth:`save_checkpoint`), else ``None``.
+        resumed_from (Path or None): the checkpoint folder that :attr:`state` was read from.
 
     Examples:
         >>> import tempfile, pathlib, torch
         >>> from dcg.run_folder import RunFolder
         >>> folder = pathlib.Path(tempfile.mkdtemp()) / "run"
         >>> net = torch.nn.Linear(2, 1)
-        >>> run = RunFolder(folder, ["cycle", "loss"], step="cycle")
+        >>> run = RunFolder(folder, ["cycle", "loss"], step="cycle", keep_checkpoints=2)
         >>> run.create({"seed": 0, "resume": None})
         >>> run.log({"cycle": 1, "loss": 0.5})
         >>> run.save_checkpoint({"net": net.state_dict(), "cycle": 1}, files={"history.pt": [1]})
-        >>> run.log({"cycle": 2, "loss": 0.25})  # after the checkpoint: a resume drops it
+        >>> run.log({"cycle": 2, "loss": 0.25})
+        >>> run.save_checkpoint({"net": net.state_dict(), "cycle": 2}, files={"history.pt": [1, 2]})
+        >>> sorted(p.name for p in folder.iterdir() if p.name.startswith("checkpoint"))
+        ['checkpoint', 'checkpoint.cycle1']
+        >>> run.log({"cycle": 3, "loss": 0.125})  # after the last checkpoint: a resume drops it
         >>> again = RunFolder(folder, ["cycle", "loss"], step="cycle")
         >>> state = again.resume()  # the checkpoint's state; metrics.csv cut back to its cycle
         >>> again.done, again.load("history.pt"), (folder / "metrics.csv").read_text().split()
-        (1, [1], ['cycle,loss', '1,0.5'])
+        (2, [1, 2], ['cycle,loss', '1,0.5', '2,0.25'])
         >>> other = torch.nn.Linear(2, 1)
         >>> again.restore(net=other)  # the state dicts, then torch's random state
         >>> torch.equal(other.weight, net.weight)
@@ -106,38 +130,56 @@ class RunFolder:
         columns: Sequence[str],
         *,
         step: str,
+        keep_checkpoints: int = 1,
         wandb: bool = False,
         wandb_mode: str = "offline",
     ) -> None:
         if step not in columns:
             raise ValueError(f"step {step!r} must be one of the columns {list(columns)}.")
+        if isinstance(keep_checkpoints, bool) or not isinstance(keep_checkpoints, int) or keep_checkpoints < 1:
+            raise ValueError(f"keep_checkpoints must be an int >= 1, got {keep_checkpoints!r}.")
         self.path = Path(path)
         self.checkpoint_dir = self.path / "checkpoint"
         self.columns = list(columns)
         self.step = step
+        self.keep_checkpoints = keep_checkpoints
         self.state: dict[str, Any] | None = None
+        self.resumed_from: Path | None = None
+        self._newest: int | None = None  # the step of checkpoint_dir, once known
+        self._unreadable: list[Path] = []  # checkpoints newer than the one resumed from: replaced at the next save
         self._wandb = wandb
         self._wandb_mode = wandb_mode
         self._logger = None
 
     @classmethod
-    def start(cls, cfg: Mapping[str, Any], columns: Sequence[str], *, step: str) -> RunFolder:
+    def start(
+        cls, cfg: Mapping[str, Any], columns: Sequence[str], *, step: str, length: str | None = None
+    ) -> RunFolder:
         """The folder ``cfg["out"]`` of a new run, or of the run to resume when ``cfg["resume"]`` is set; then seeds.
 
         A new run gets its ``config.yaml`` and the header of ``metrics.csv`` (:meth:`create`); a resumed one has its
         checkpoint read (:meth:`resume`). Either way torch is then seeded with ``cfg["seed"]``
-        (:func:`seed_process`); a resumed run restores its own random state later, with :meth:`restore`.
+        (:func:`seed_process`); a resumed run restores its own random state later, with :meth:`restore`. Nothing is
+        written before the checks: a new run's folder must not hold a checkpoint already (it would be lost), and a
+        resumed run must have a readable checkpoint short of its length.
 
         Args:
             cfg (dict): the recipe's config (:func:`dcg.config.load_config`), with ``out``, ``resume`` and ``seed``;
-                ``wandb`` and ``wandb_mode`` when present.
+                ``keep_checkpoints``, ``wandb`` and ``wandb_mode`` when present.
             columns (sequence of str): the columns of ``metrics.csv``.
 
         Keyword Args:
             step (str): the progress column (see the class).
+            length (str, optional): the config entry of the run's length in steps (``"cycles"``); a resume of a
+                checkpoint that is already there is refused.
 
         Returns:
             the run folder.
+
+        Raises:
+            ConfigError: if a new run's folder holds a checkpoint, or a resumed run's checkpoint is at or past
+                ``cfg[length]``.
+            CheckpointError: if no checkpoint of a resumed run can be read.
 
         Examples:
             >>> import tempfile, pathlib
@@ -151,12 +193,25 @@ class RunFolder:
             cfg["out"],
             columns,
             step=step,
+            keep_checkpoints=cfg.get("keep_checkpoints", 1),
             wandb=bool(cfg.get("wandb", False)),
             wandb_mode=cfg.get("wandb_mode", "offline"),
         )
         if cfg["resume"] is None:
+            existing = checkpoint_folders(run.path)
+            if existing:
+                raise ConfigError(
+                    f"out={run.path} holds the checkpoint of an earlier run ({existing[0].name}/): resume={run.path} "
+                    "continues it; to start over, delete that folder or pick another out="
+                )
             run.create(cfg)
         else:
+            run.load_checkpoint()
+            if length is not None and run.done >= cfg[length]:
+                raise ConfigError(
+                    f"{length}={cfg[length]}: the run in {run.path} is at {step} {run.done} already (its checkpoint "
+                    f"{run.resumed_from.name}/); pass {length}=<more than {run.done}> to extend it"
+                )
             run.resume()
         seed_process(cfg["seed"])
         return run
@@ -173,23 +228,94 @@ class RunFolder:
         write_csv_atomically(self.path / "metrics.csv", self.columns, [])
         self._open_logger()
 
-    def resume(self) -> dict[str, Any]:
-        """Reads ``checkpoint/state.pt`` into :attr:`state` and cuts ``metrics.csv`` back to the checkpoint's step.
+    def load_checkpoint(self) -> dict[str, Any]:
+        """Reads the newest checkpoint that can be read into :attr:`state`; nothing in the folder changes.
+
+        The checkpoints are tried newest first (:func:`dcg.checkpoint.checkpoint_folders`): ``state.pt`` must load
+        with ``weights_only=True`` and hold the :attr:`step` count, and the buffer dump must pass
+        :func:`dcg.checkpoint.check_dump`. When the newest fails, the log says why and which step the run restarts
+        from; the ones that failed are replaced at the next :meth:`save_checkpoint`.
 
         Returns:
             the checkpointed state (:attr:`state`).
 
         Raises:
             FileNotFoundError: if the folder has no checkpoint.
+            CheckpointError: if none can be read; the message names each one and why.
         """
-        state_path = self.checkpoint_dir / "state.pt"
-        if not state_path.is_file():
-            raise FileNotFoundError(f"{state_path} is missing: {self.path} has no checkpoint to resume from.")
-        self.state = torch.load(state_path, weights_only=False)  # the recipe's own pickle
-        with (self.path / "metrics.csv").open(newline="") as f:
-            rows = [r for r in csv.DictReader(f) if int(r[self.step]) <= self.done]
+        folders = checkpoint_folders(self.path)
+        if not folders:
+            raise FileNotFoundError(f"{self.checkpoint_dir} is missing: {self.path} has no checkpoint to resume from.")
+        problems = []
+        for folder in folders:
+            try:
+                state = self._read_checkpoint(folder)
+            except CheckpointError as error:
+                problems.append(str(error))
+                continue
+            break
+        else:
+            advice = (
+                "keep_checkpoints=2 or more keeps older ones to fall back on"
+                if self.keep_checkpoints == 1
+                else "the older ones are damaged too"
+            )
+            raise CheckpointError(
+                f"{self.path} has no checkpoint that can be read: {'; '.join(problems)}. To start the run over, "
+                f"delete its checkpoint folders and run it again with out={self.path} ({advice})"
+            )
+        for name in state.get("history_files", ()):  # shared by every checkpoint: no older one to fall back on
+            try:
+                load_plain(self.path / name)
+            except CheckpointError as error:
+                raise CheckpointError(f"{error}: the run's history cannot be read, so it cannot be resumed") from None
+        self.state, self.resumed_from = state, folder
+        self._unreadable = folders[: folders.index(folder)]
+        self._newest = self.done if folder == self.checkpoint_dir else None
+        if problems:
+            logger.warning(
+                "%s cannot be read (%s); resuming from %s, %s %d: the metrics rows after it are dropped",
+                ", ".join(f"{p.name}/" for p in self._unreadable),
+                "; ".join(problems),
+                folder.name + "/",
+                self.step,
+                self.done,
+            )
+        return state
+
+    def _read_checkpoint(self, folder: Path) -> dict[str, Any]:
+        state = load_plain(folder / "state.pt")
+        if (
+            not isinstance(state, dict)
+            or isinstance(state.get(self.step), bool)
+            or not isinstance(state.get(self.step), int)
+        ):
+            raise CheckpointError(
+                f"{folder / 'state.pt'} is not a checkpoint of this run (it has no {self.step} count)"
+            )
+        if (folder / "buffer").exists():
+            check_dump(folder / "buffer", state.get("buffer_files"))
+        return state
+
+    def resume(self) -> dict[str, Any]:
+        """Reads the checkpoint (:meth:`load_checkpoint`, unless done already) and cuts ``metrics.csv`` back to its
+        step.
+
+        Returns:
+            the checkpointed state (:attr:`state`).
+
+        Raises:
+            FileNotFoundError: if the folder has no checkpoint.
+            CheckpointError: if none can be read.
+        """
+        if self.state is None:
+            self.load_checkpoint()
+        rows = []
+        if (self.path / "metrics.csv").is_file():
+            with (self.path / "metrics.csv").open(newline="") as f:
+                rows = [r for r in csv.DictReader(f) if _step_of(r, self.step) <= self.done]
         write_csv_atomically(self.path / "metrics.csv", self.columns, rows)
-        logger.info("resumed %s at %s %d", self.path, self.step, self.done)
+        logger.info("resumed %s at %s %d (%s/)", self.path, self.step, self.done, self.resumed_from.name)
         self._open_logger()
         return self.state
 
@@ -204,16 +330,18 @@ class RunFolder:
         return 0 if self.state is None else int(self.state[self.step])
 
     def load(self, name: str) -> Any:
-        """``torch.load`` of a history file of the folder (written by :meth:`save_checkpoint`'s ``files``)."""
-        return torch.load(self.path / name, weights_only=False)
+        """A history file of the folder (written by :meth:`save_checkpoint`'s ``files``), read with
+        ``weights_only=True`` (:func:`dcg.checkpoint.load_plain`)."""
+        return load_plain(self.path / name)
 
     def restore(self, *, buffer: Any = None, **objects: Any) -> None:
         """Loads the checkpointed state into a resumed run's objects, then restores torch's random state.
 
         Nothing happens for a new run. Each keyword names an entry of :attr:`state`: ``obj.load_state_dict(
-        state[name])`` is called in the order given; then the replay buffer is loaded from ``checkpoint/buffer``
-        (``buffer.loads``) and torch's global random state set to the checkpoint's. Call it again with the proposer
-        after building a collector: building one resets its env (the proposer draws goals) and draws random numbers.
+        state[name])`` is called in the order given; then the replay buffer is loaded from the checkpoint's
+        ``buffer/`` (``buffer.loads``; :meth:`load_checkpoint` vetted it) and torch's global random state set
+        to the checkpoint's. Call it again with the proposer after building a collector: building one resets its
+        env (the proposer draws goals) and draws random numbers.
 
         Keyword Args:
             buffer (ReplayBuffer, optional): the replay buffer saved with the checkpoint.
@@ -224,7 +352,7 @@ class RunFolder:
         for name, obj in objects.items():
             obj.load_state_dict(self.state[name])
         if buffer is not None:
-            buffer.loads(self.checkpoint_dir / "buffer")
+            buffer.loads(self.resumed_from / "buffer")  # vetted by load_checkpoint (check_dump)
         torch.set_rng_state(self.state["torch_rng"])
 
     # -- during the run -------------------------------------------------------------------------------------------
@@ -249,9 +377,14 @@ class RunFolder:
     ) -> None:
         """Writes the history ``files``, then ``checkpoint/`` with ``state.pt`` (and the buffer), each atomically.
 
+        The previous ``checkpoint/`` becomes ``checkpoint.<step><n>/`` and only the newest :attr:`keep_checkpoints`
+        are kept (with ``1``, the previous one is deleted once the new one is in place).
+
         Args:
-            state (dict): what a resume needs (state dicts and counters); it must hold the :attr:`step` entry.
-                ``torch_rng``, torch's random state now, is added.
+            state (dict): what a resume needs (state dicts and counters: tensors and plain containers, which load
+                with ``weights_only=True``); it must hold the :attr:`step` entry. ``torch_rng``, torch's random state
+                now, is added, with ``history_files`` (the names of ``files``) and ``buffer_files`` (the files of
+                the buffer dump and their sizes), which :meth:`load_checkpoint` checks.
 
         Keyword Args:
             buffer (ReplayBuffer, optional): dumped to ``checkpoint/buffer`` (``buffer.dumps``).
@@ -262,13 +395,27 @@ class RunFolder:
             raise KeyError(f"the checkpoint state must hold the run's step {self.step!r}.")
         for name, obj in (files or {}).items():
             write_file_atomically(self.path / name, lambda path, obj=obj: torch.save(obj, path))
+        for folder in self._unreadable:  # newer than the checkpoint resumed from, and not readable: superseded
+            if folder.exists():
+                logger.info("removing %s/, which could not be read", folder.name)
+                shutil.rmtree(folder)
+        self._unreadable = []
 
         def write(folder: Path) -> None:
+            extra = {"history_files": sorted(files or {})}
             if buffer is not None:
                 buffer.dumps(folder / "buffer")
-            torch.save({**state, "torch_rng": torch.get_rng_state()}, folder / "state.pt")
+                extra["buffer_files"] = file_sizes(folder / "buffer")
+            torch.save({**state, **extra, "torch_rng": torch.get_rng_state()}, folder / "state.pt")
 
-        write_folder_atomically(self.checkpoint_dir, write)
+        keep_as = None
+        if self.keep_checkpoints > 1 and self._newest is not None:
+            keep_as = self.path / f"checkpoint.{self.step}{self._newest}"
+        write_folder_atomically(self.checkpoint_dir, write, keep_as=keep_as)
+        self._newest = int(state[self.step])
+        older = [p for p in checkpoint_folders(self.path) if p.name not in ("checkpoint", "checkpoint.old")]
+        for folder in older[self.keep_checkpoints - 1 :]:
+            shutil.rmtree(folder)
 
     def _open_logger(self) -> None:
         if self._wandb and self._logger is None:
@@ -278,5 +425,19 @@ class RunFolder:
                 exp_name=self.path.name, offline=self._wandb_mode == "offline", save_dir=str(self.path)
             )
 
+    def close(self) -> None:
+        """Ends the wandb run, if one is open, so that every logged row is written out (a no-op otherwise)."""
+        if self._logger is not None:
+            self._logger.experiment.finish()
+            self._logger = None
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}({str(self.path)!r}, step={self.step!r}, done={self.done})"
+
+
+def _step_of(row: Mapping[str, Any], step: str) -> float:
+    """A metrics row's step; a row cut short (by a kill in the middle of writing it) counts as past every step."""
+    try:
+        return int(row[step])
+    except (TypeError, ValueError):
+        return float("inf")

@@ -3,7 +3,24 @@
     python recipes/her.py                                   # Directed HER on CrossGrid (recipes/configs/her.yaml)
     python recipes/her.py goals=targets seed=3 cycles=50    # any config entry can be overridden as key=value
     python recipes/her.py resume=results/her/crossgrid_directed_s0   # continue an interrupted run
+    python recipes/her.py resume=results/her/crossgrid_directed_s0 cycles=80   # or extend a finished one
     python recipes/her.py config=recipes/configs/her_hand_reach.yaml goals=directed   # Shadow Hand thumbs-up
+    python recipes/her.py config=recipes/configs/her_fetch.yaml   # FetchReach-v4, plain HER (goals=env)
+    python recipes/her.py config=recipes/configs/her_maze.yaml    # PointMaze_UMaze-v3, plain HER (goals=env)
+
+Any gymnasium-robotics GoalEnv runs (Fetch, Shadow Hand, PointMaze, AntMaze): ``goals=env`` leaves every goal to
+the env (no ``ResetGoal``: standard HER, no private method of the env called) and needs no ``targets_file`` (the
+coverage is then measured on ``n_eval_target`` goals the env draws itself, seeded by ``eval_seed``); the other
+proposers set the env's goal through its ``goal`` attribute. The reward is the env's own (``0`` / ``-1``, or ``1`` /
+``0`` for the Maze envs: read off the env, see ``dcg.reward.GoalEnvReward``) and the critic's targets are clipped to
+its range over ``1 - gamma``.
+
+Every config entry is checked (``dcg.config.HER_SCHEMA``) before anything is written: a bad value stops the run with
+one line naming it, exit code 2. ``resume=<dir>`` goes on in ``<dir>`` (a moved or copied run folder too) from its
+newest checkpoint that can be read: ``keep_checkpoints`` of them are kept (``checkpoint/`` and the previous ones,
+``checkpoint.cycle<n>/``; 2 by default, 1 in the hand configs, whose 1M-transition buffers take about 1 GB each),
+so a damaged newest one falls back on the one before (the log says which cycle it restarts from, and the metrics
+rows after it are dropped). Checkpoints are read as tensors and plain containers only, never code.
 
 Each cycle collects ``n_envs`` episodes in parallel with a stock TorchRL ``Collector`` over
 ``TransformedEnv(<env>, ResetGoal(proposer))`` (``<env>``: a batched grid env, or for a gymnasium GoalEnv id a
@@ -38,7 +55,7 @@ from torchrl.envs import TransformedEnv
 from torchrl.modules import MLP
 from tqdm import tqdm
 
-from dcg.config import load_config
+from dcg.config import HER_SCHEMA, load_config, run_main
 from dcg.evaluation import coverage
 from dcg.modules import HERActor, HERCritic, HERExploration, RunningNormalizer, TargetDiscriminator
 from dcg.objectives import ForeachSoftUpdate, HERDDPGLoss
@@ -49,13 +66,14 @@ from dcg.proposers import (
     NearestAchievedGoalProposer,
     TargetGoalProposer,
 )
+from dcg.proposers.env_goals import EnvOwnGoals
 from dcg.run_folder import RunFolder
 from dcg.samplers import HindsightSampler
 from dcg.storages import IndexSelectStorage
 from dcg.tasks import UNIFORM_GOALS, Task, make_task
 from dcg.transforms import HindsightRelabel, ResetGoal
 
-GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS)
+GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env")  # env: the env's own goals (plain HER)
 METRICS = [
     "cycle",
     "env_steps",
@@ -72,10 +90,9 @@ METRICS = [
 
 
 def load_her_config(argv: list[str]) -> dict:
-    cfg = load_config(argv, Path(__file__).parent / "configs" / "her.yaml")
+    """recipes/configs/her.yaml (or ``config=``) with the ``key=value`` overrides, every entry checked (HER_SCHEMA)."""
+    cfg = load_config(argv, Path(__file__).parent / "configs" / "her.yaml", HER_SCHEMA)
     if cfg["resume"] is None:
-        if cfg["goals"] not in GOALS:
-            raise SystemExit(f"goals must be one of {GOALS}, got {cfg['goals']!r}")
         cfg["out"] = cfg["out"] or f"results/her/{cfg['env']}_{cfg['goals']}_s{cfg['seed']}"
     return cfg
 
@@ -93,6 +110,7 @@ def build_task(cfg: dict) -> Task:
             n_eval_target=cfg["n_eval_target"],
             eval_seed=cfg["eval_seed"],
             uniform_env_kwargs=cfg["uniform_env_kwargs"],
+            targets_from_env=cfg["goals"] == "env",  # no targets_file: evaluated on goals the env draws itself
         )
     except ValueError as error:
         raise SystemExit(str(error)) from error
@@ -114,6 +132,8 @@ def build_proposer(cfg: dict, task: Task) -> tuple[GoalProposer, TargetDiscrimin
         return proposer, discriminator
     if cfg["goals"] == "l2":
         return NearestAchievedGoalProposer(task.targets, seed=cfg["seed"]), None
+    if cfg["goals"] == "env":  # no goal is overridden: the envs keep the goals they draw at reset
+        return EnvOwnGoals(task.goal_dim, seed=cfg["seed"]), None
     if cfg["goals"] == "targets":
         return TargetGoalProposer(task.targets, seed=cfg["seed"]), None
     try:
@@ -124,6 +144,8 @@ def build_proposer(cfg: dict, task: Task) -> tuple[GoalProposer, TargetDiscrimin
 
 def make_env(cfg: dict, task: Task, n: int, proposer: GoalProposer, workers: int = 1) -> TransformedEnv:
     """``n`` envs (in ``workers`` processes) whose episodes start at the proposer's goals."""
+    if isinstance(proposer, EnvOwnGoals):  # goals=env: standard HER, the env's own goals and reward
+        return TransformedEnv(task.make_base(n, cfg["seed"], workers))
     return TransformedEnv(task.make_base(n, cfg["seed"], workers), ResetGoal(proposer, reward_fn=task.reward_fn))
 
 
@@ -174,7 +196,7 @@ def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
     loss = HERDDPGLoss(
         actor,
         critic,
-        target_clip=(-1 / (1 - gamma), 0.0),
+        target_clip=(task.reward_range[0] / (1 - gamma), task.reward_range[1] / (1 - gamma)),  # returns' range
         action_l2=cfg["action_l2"],
         delay_actor=True,
         delay_value=True,
@@ -198,7 +220,7 @@ def build_buffer(cfg: dict, task: Task) -> TensorDictReplayBuffer:
     return TensorDictReplayBuffer(
         storage=IndexSelectStorage(cfg["buffer_size"]),
         sampler=sampler,
-        transform=HindsightRelabel(sampler, task.reward_fn),
+        transform=HindsightRelabel(sampler, task.reward_fn, terminate_on_success=task.terminate_on_success),
         batch_size=cfg["batch_size"],
     )
 
@@ -323,7 +345,7 @@ def train_metrics(
 
 def main(argv: list[str]) -> dict:
     cfg = load_her_config(argv)
-    run = RunFolder.start(cfg, METRICS, step="cycle")  # config.yaml, or the checkpoint to resume; seeds torch
+    run = RunFolder.start(cfg, METRICS, step="cycle", length="cycles")  # config.yaml, or the checkpoint; seeds
 
     task = build_task(cfg)
     proposer, discriminator = build_proposer(cfg, task)
@@ -372,9 +394,10 @@ def main(argv: list[str]) -> dict:
         bar.update(1)
     collector.shutdown()
     bar.close()
+    run.close()  # ends the wandb run, if any
     return metrics
 
 
 if __name__ == "__main__":
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
-    main(sys.argv[1:])
+    run_main(main, sys.argv[1:])  # a bad argument or checkpoint: one line on stderr, exit code 2

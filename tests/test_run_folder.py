@@ -1,6 +1,8 @@
-"""dcg.run_folder: a recipe run's config, metrics, history files, checkpoint and resume."""
+"""dcg.run_folder: a recipe run's config, metrics, history files, checkpoints and resume."""
 
 import csv
+import logging
+import os
 
 import pytest
 import torch
@@ -8,6 +10,8 @@ import yaml
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
+from dcg.checkpoint import CheckpointError
+from dcg.config import ConfigError
 from dcg.run_folder import RunFolder, seed_process
 
 COLUMNS = ["cycle", "env_steps", "loss"]
@@ -125,3 +129,117 @@ def test_bad_arguments(tmp_path):
         run.save_checkpoint({"env_steps": 1})
     with pytest.raises(FileNotFoundError, match="no checkpoint"):
         RunFolder(run.path, COLUMNS, step="cycle").resume()
+
+
+# -- several checkpoints, falling back on an older one, refusing what cannot or must not be read -------------------
+def _save(run: RunFolder, cycle: int, buffer=None) -> None:
+    run.log({"cycle": cycle, "env_steps": 10 * cycle, "loss": 1.0 / cycle})
+    run.save_checkpoint({"cycle": cycle, "env_steps": 10 * cycle}, buffer=buffer, files={"history.pt": [cycle]})
+
+
+def _checkpoints(run: RunFolder) -> list[str]:
+    return sorted(p.name for p in run.path.iterdir() if p.name.startswith("checkpoint"))
+
+
+def test_keep_checkpoints_keeps_the_newest_ones(tmp_path):
+    run = RunFolder.start(_cfg(tmp_path, keep_checkpoints=3), COLUMNS, step="cycle")
+    for cycle in range(1, 6):
+        _save(run, cycle)
+    assert _checkpoints(run) == ["checkpoint", "checkpoint.cycle3", "checkpoint.cycle4"]
+    assert torch.load(run.path / "checkpoint.cycle4" / "state.pt")["cycle"] == 4
+    with pytest.raises(ValueError, match="keep_checkpoints must be an int >= 1"):
+        RunFolder(tmp_path, COLUMNS, step="cycle", keep_checkpoints=0)
+
+
+def test_a_damaged_newest_checkpoint_falls_back_on_the_previous_one(tmp_path, caplog):
+    cfg = _cfg(tmp_path, keep_checkpoints=2)
+    run = RunFolder.start(cfg, COLUMNS, step="cycle")
+    buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(10), batch_size=2)
+    buffer.extend(TensorDict({"x": torch.arange(4.0)}, batch_size=[4]))
+    for cycle in (1, 2):
+        _save(run, cycle, buffer)
+    state = run.checkpoint_dir / "state.pt"
+    state.write_bytes(state.read_bytes()[: state.stat().st_size // 2])  # a truncated copy
+
+    with caplog.at_level(logging.WARNING, logger="dcg.run_folder"):
+        again = RunFolder.start(cfg | {"resume": cfg["out"]}, COLUMNS, step="cycle")
+    assert again.done == 1 and again.resumed_from.name == "checkpoint.cycle1"
+    assert "checkpoint/ cannot be read" in caplog.text and "resuming from checkpoint.cycle1/, cycle 1" in caplog.text
+    assert [r["cycle"] for r in _rows(again)] == ["1"]  # the rows after the checkpoint resumed from are dropped
+    buffer2 = TensorDictReplayBuffer(storage=LazyTensorStorage(10), batch_size=2)
+    again.restore(buffer=buffer2)
+    assert torch.equal(buffer2[:]["x"], torch.arange(4.0))
+    _save(again, 2, buffer2)  # the damaged checkpoint is replaced
+    assert _checkpoints(again) == ["checkpoint", "checkpoint.cycle1"]
+    assert RunFolder(again.path, COLUMNS, step="cycle").load_checkpoint()["cycle"] == 2
+
+
+def test_no_readable_checkpoint_is_named_with_what_to_do(tmp_path):
+    cfg = _cfg(tmp_path)
+    run = RunFolder.start(cfg, COLUMNS, step="cycle")
+    _save(run, 1)
+    (run.checkpoint_dir / "state.pt").write_bytes(b"PK\x03\x04 cut")
+    with pytest.raises(CheckpointError, match=r"no checkpoint that can be read: .*state\.pt is truncated or damaged"):
+        RunFolder.start(cfg | {"resume": cfg["out"]}, COLUMNS, step="cycle")
+    assert [r["cycle"] for r in _rows(run)] == ["1"]  # nothing changed
+    try:
+        RunFolder(run.path, COLUMNS, step="cycle").load_checkpoint()
+    except CheckpointError as error:
+        assert "delete its checkpoint folders" in str(error) and "keep_checkpoints=2" in str(error)
+
+
+def test_a_checkpoint_whose_pickle_would_run_code_is_refused(tmp_path):
+    class RunsCode:
+        def __reduce__(self):
+            return (os.makedirs, (str(tmp_path / "ran"),))
+
+    cfg = _cfg(tmp_path)
+    run = RunFolder.start(cfg, COLUMNS, step="cycle")
+    run.save_checkpoint({"cycle": 1, "proposer": {"x": RunsCode()}})
+    with pytest.raises(CheckpointError, match=r"state\.pt holds objects other than tensors .*could run code"):
+        RunFolder.start(cfg | {"resume": cfg["out"]}, COLUMNS, step="cycle")
+    torch.save([RunsCode()], run.path / "history.pt")
+    with pytest.raises(CheckpointError, match=r"history\.pt holds objects other than tensors"):
+        run.load("history.pt")
+    assert not (tmp_path / "ran").exists()
+
+
+@pytest.mark.parametrize("keep", [1, 2])
+def test_an_interruption_between_the_renames_resumes_from_the_previous_checkpoint(tmp_path, keep):
+    cfg = _cfg(tmp_path, keep_checkpoints=keep)
+    run = RunFolder.start(cfg, COLUMNS, step="cycle")
+    _save(run, 1)
+    _save(run, 2)
+    # what a kill between write_folder_atomically's two renames leaves: the new one still checkpoint.tmp
+    previous = run.path / ("checkpoint.old" if keep == 1 else "checkpoint.cycle2")
+    run.checkpoint_dir.rename(previous)
+    (run.path / "checkpoint.tmp").mkdir()
+    again = RunFolder.start(cfg | {"resume": cfg["out"]}, COLUMNS, step="cycle")
+    assert again.done == 2 and again.resumed_from == previous
+    _save(again, 3)
+    expected = ["checkpoint"] if keep == 1 else ["checkpoint", "checkpoint.cycle2"]
+    assert _checkpoints(again) == expected
+
+
+def test_start_refuses_to_write_over_a_run_or_past_its_length(tmp_path):
+    cfg = _cfg(tmp_path, cycles=2)
+    run = RunFolder.start(cfg, COLUMNS, step="cycle")
+    _save(run, 1)
+    _save(run, 2)
+    before = (run.path / "metrics.csv").read_text(), (run.path / "config.yaml").read_text()
+    with pytest.raises(ConfigError, match=r"out=.* holds the checkpoint of an earlier run .*resume="):
+        RunFolder.start(cfg | {"lr": 0.5}, COLUMNS, step="cycle")
+    with pytest.raises(ConfigError, match=r"cycles=2: the run in .* is at cycle 2 already .*cycles=<more than 2>"):
+        RunFolder.start(cfg | {"resume": cfg["out"]}, COLUMNS, step="cycle", length="cycles")
+    assert ((run.path / "metrics.csv").read_text(), (run.path / "config.yaml").read_text()) == before
+
+
+def test_a_damaged_history_file_is_named_before_anything_changes(tmp_path):
+    cfg = _cfg(tmp_path)
+    run = RunFolder.start(cfg, COLUMNS, step="cycle")
+    _save(run, 1)
+    run.log({"cycle": 2, "env_steps": 20, "loss": 0.5})
+    (run.path / "history.pt").write_bytes(b"")
+    with pytest.raises(CheckpointError, match=r"history\.pt is truncated or damaged.*history cannot be read"):
+        RunFolder.start(cfg | {"resume": cfg["out"]}, COLUMNS, step="cycle")
+    assert [r["cycle"] for r in _rows(run)] == ["1", "2"]  # metrics.csv not cut

@@ -44,6 +44,7 @@ n_eval_space: 100
 n_eval_target: 50
 eval_seed: 1234
 checkpoint_every: 10    # cycles
+keep_checkpoints: 2     # checkpoint/ and the one before: a resume falls back on it if the newest is damaged
 wandb: false
 wandb_mode: offline
 progress: true

@@ -12,3 +12,4 @@ batch_size: 128
 cycles: 50
 eval_every: 1
 checkpoint_every: 5
+keep_checkpoints: 1     # the 1M-transition buffer makes a checkpoint about 1 GB: keep only the newest

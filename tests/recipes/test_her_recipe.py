@@ -1,5 +1,7 @@
 """Smoke runs of recipes/her.py, its resume, and the sweep + plot commands (tiny settings)."""
 
+import logging
+import shutil
 import subprocess
 import sys
 
@@ -52,12 +54,46 @@ def test_her_resume_continues_exactly(tmp_path):
     assert all(torch.equal(x, y) for x, y in zip(goals_a, goals_b, strict=True))
 
 
+def test_her_resume_goes_on_in_a_moved_run_folder(tmp_path):
+    her = load("her")
+    straight, first, moved = tmp_path / "straight", tmp_path / "first", tmp_path / "elsewhere" / "moved"
+    her.main(["cycles=4", f"out={straight}", *TINY])
+    her.main(["cycles=2", f"out={first}", *TINY])
+    moved.parent.mkdir()
+    shutil.move(first, moved)  # its config.yaml still says out=<first>
+    her.main([f"resume={moved}", "cycles=4"])
+    assert not first.exists()  # nothing written where the run used to be
+    keys = [k for k in her.METRICS if k != "wall_s"]
+    assert [{k: r[k] for k in keys} for r in metrics(moved)] == [{k: r[k] for k in keys} for r in metrics(straight)]
+
+
+def test_her_resume_falls_back_on_the_previous_checkpoint(tmp_path, caplog):
+    her = load("her")
+    straight, damaged = tmp_path / "straight", tmp_path / "damaged"
+    her.main(["cycles=4", f"out={straight}", *TINY])
+    her.main(["cycles=4", "keep_checkpoints=2", f"out={damaged}", *TINY])  # checkpoints at cycles 2 and 4
+    assert (damaged / "checkpoint.cycle2" / "state.pt").is_file()
+    state = damaged / "checkpoint" / "state.pt"
+    state.write_bytes(state.read_bytes()[: state.stat().st_size // 3])  # truncated
+    with caplog.at_level(logging.WARNING):
+        her.main([f"resume={damaged}"])  # the run's 4 cycles: 3 and 4 again, from cycle 2
+    assert "resuming from checkpoint.cycle2/, cycle 2" in caplog.text
+    keys = [k for k in her.METRICS if k != "wall_s"]
+    assert [{k: r[k] for k in keys} for r in metrics(damaged)] == [{k: r[k] for k in keys} for r in metrics(straight)]
+    assert sorted(p.name for p in damaged.glob("checkpoint*")) == ["checkpoint", "checkpoint.cycle2"]
+    with pytest.raises(SystemExit, match=r"cycles=4: the run in .* is at cycle 4 already .*cycles=<more than 4>"):
+        her.main([f"resume={damaged}"])  # finished: a resume would have nothing to do
+
+
 def test_her_rejects_bad_overrides(tmp_path):
     her = load("her")
-    with pytest.raises(SystemExit, match="goals must be one of"):
+    with pytest.raises(SystemExit, match=r"goals='nope': expected one of \('targets', 'l2'"):
         her.main(["goals=nope", f"out={tmp_path}"])
     with pytest.raises(SystemExit, match="unknown config entry"):
         her.main(["no_such_key=1", f"out={tmp_path}"])
+    her.main(["cycles=1", f"out={tmp_path / 'run'}", *TINY])
+    with pytest.raises(SystemExit, match=r"holds the checkpoint of an earlier run .*resume="):
+        her.main(["cycles=1", f"out={tmp_path / 'run'}", *TINY])  # a new run would write over it
 
 
 def test_sweep_and_plot(tmp_path):
@@ -73,9 +109,11 @@ def test_sweep_and_plot(tmp_path):
         "cycles=2",
         *[t for t in TINY if not t.startswith("progress")],
     ]
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    done = subprocess.run([*cmd, "report_every=1"], capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stdout + done.stderr
     assert "4 runs to do" in done.stdout
+    assert "[4/4] " in done.stdout  # runs counted as they end
+    assert "running: crossgrid_" in done.stdout  # and the running ones reported while they go
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert "0 runs to do (4 already done)" in again.stdout
     plot = subprocess.run(
