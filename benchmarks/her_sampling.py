@@ -125,7 +125,7 @@ def make_dcg(prefill, writes, capacity, storage=LazyTensorStorage, name="dcg"):
     rb = TensorDictReplayBuffer(
         storage=storage(capacity),
         sampler=sampler,
-        transform=HindsightRelabel(sampler, REWARD),
+        transform=HindsightRelabel(sampler, REWARD, check_data=False),  # synthetic data: rewards all -1
         batch_size=BATCH,
     )
     _extend_in_chunks(rb, prefill)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -20,12 +21,14 @@ from dcg.envs.layout import LAYOUTS, Layout, get_layout
 
 __all__ = [
     "GOAL_LABEL_COLORS",
+    "MIN_SEEDS_FOR_CI",
     "draw_layout",
     "mean_ci",
     "plot_curves",
     "plot_goal_snapshots",
     "save_layout_png",
     "steps_to_threshold",
+    "summarise_seeds",
 ]
 
 logger = logging.getLogger(__name__)
@@ -167,6 +170,43 @@ def mean_ci(values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return mean, t * (var / n).sqrt()
 
 
+MIN_SEEDS_FOR_CI = 5
+"""Below this many seeds, tables show each seed's value and plots each seed's curve instead of a 95% confidence
+interval: with 2 seeds the t quantile is 12.7, and the interval of two coverages spans more than ``[0, 1]``."""
+
+
+def summarise_seeds(values: torch.Tensor, fmt: str = "{:.2f}", *, missing: str = "n/a") -> str:
+    """One table cell for a value per seed: each seed's value (fewer than :data:`MIN_SEEDS_FOR_CI`), else mean ± CI.
+
+    Args:
+        values (Tensor): ``[seeds]``; NaN marks a seed without a value.
+        fmt (str): the format of one number. Default ``"{:.2f}"``.
+
+    Keyword Args:
+        missing (str): written for a NaN seed (few seeds) or when no seed has a value. Default ``"n/a"``.
+
+    Returns:
+        ``"v1; v2; ..."`` in seed order, or ``"mean ± half-width"`` of the 95% interval over the seeds with a value
+        (the mean alone if only one has one).
+
+    Examples:
+        >>> import torch
+        >>> from dcg.plotting import summarise_seeds
+        >>> summarise_seeds(torch.tensor([0.5, float("nan")]), missing="never")
+        '0.50; never'
+        >>> summarise_seeds(torch.tensor([1.0, 2.0, 3.0, 4.0, 5.0]), "{:.1f}")
+        '3.0 ± 2.0'
+    """
+    values = torch.as_tensor(values, dtype=torch.float64).reshape(-1)
+    if len(values) < MIN_SEEDS_FOR_CI:
+        cells = [missing if math.isnan(v) else fmt.format(v) for v in values.tolist()]
+        return "; ".join(cells) if any(not math.isnan(v) for v in values.tolist()) else missing
+    mean, half = mean_ci(values)
+    if torch.isnan(mean):
+        return missing
+    return fmt.format(float(mean)) if torch.isnan(half) else f"{fmt.format(float(mean))} ± {fmt.format(float(half))}"
+
+
 def steps_to_threshold(x: torch.Tensor, y: torch.Tensor, threshold: float) -> float:
     """The first ``x`` at which ``y >= threshold``, or NaN if never.
 
@@ -189,23 +229,33 @@ def plot_curves(
     title: str | None = None,
     ylim: tuple[float, float] | None = (0.0, 1.0),
 ) -> Axes:
-    """Mean and 95% confidence band per method: ``curves[name] = (x [T], y [seeds, T])``.
+    """The mean per method, and its 95% confidence band or each seed's curve: ``curves[name] = (x [T], y [seeds, T])``.
 
+    With :data:`MIN_SEEDS_FOR_CI` seeds or more, a band of the 95% interval of the mean; with fewer (where the
+    interval says little: 2 seeds' spans the whole axis), each seed's curve, thin, in the method's colour.
     ``ylim`` bounds the axis and the bands (default ``[0, 1]``, for coverages); ``None`` leaves both free.
 
     Examples:
         >>> import torch
         >>> from matplotlib.figure import Figure
         >>> from dcg.plotting import plot_curves
-        >>> ax = plot_curves({"a": (torch.arange(3), torch.rand(4, 3))}, Figure().subplots())
-        >>> len(ax.lines)
-        1
+        >>> ax = plot_curves({"a": (torch.arange(3), torch.rand(6, 3))}, Figure().subplots())
+        >>> len(ax.lines), len(ax.collections)  # the mean and its band
+        (1, 1)
+        >>> ax = plot_curves({"a": (torch.arange(3), torch.rand(2, 3))}, Figure().subplots())
+        >>> len(ax.lines), len(ax.collections)  # the mean and the 2 seeds' curves
+        (3, 0)
     """
     for name, (x, y) in curves.items():
         y = torch.as_tensor(y, dtype=torch.float64)
         mean, half = mean_ci(y)
-        line = ax.plot(x, mean, label=f"{name} (n={len(y)})")[0]
-        if len(y) > 1:
+        few = len(y) < MIN_SEEDS_FOR_CI
+        label = f"{name} (n={len(y)}{', each seed' if few and len(y) > 1 else ''})"
+        line = ax.plot(x, mean, label=label)[0]
+        if few and len(y) > 1:
+            for seed in y:
+                ax.plot(x, seed, color=line.get_color(), lw=0.7, alpha=0.45)
+        elif len(y) > 1:
             low, high = mean - half, mean + half
             if ylim is not None:
                 low, high = low.clamp(*ylim), high.clamp(*ylim)

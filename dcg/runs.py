@@ -2,7 +2,8 @@
 
 A sweep (``recipes/sweep.py``) writes one folder per run, ``<root>/<env>_<method>_s<seed>/metrics.csv``. These
 helpers load the numeric columns of every run, keep the complete ones, and summarise them as a markdown table of how
-long each method took to reach 50% and 90% target coverage (mean and 95% confidence interval over seeds).
+long each method took to reach 50% and 90% target coverage (mean and 95% confidence interval over seeds, or each
+seed's value with fewer than :data:`dcg.plotting.MIN_SEEDS_FOR_CI` seeds).
 :func:`load_her_run` reads one ``recipes/her.py`` run folder's curriculum back (its initial goals and final target
 discriminator) and :func:`select_epoch_goals` picks each epoch's best initial goal, for pictures of the curriculum.
 """
@@ -21,8 +22,9 @@ import torch
 import yaml
 from scipy import stats
 
+from dcg.checkpoint import checkpoint_folders, load_plain
 from dcg.modules import TargetDiscriminator
-from dcg.plotting import mean_ci, steps_to_threshold
+from dcg.plotting import MIN_SEEDS_FOR_CI, mean_ci, steps_to_threshold, summarise_seeds
 
 __all__ = [
     "Comparison",
@@ -109,6 +111,10 @@ def coverage_table(
 ) -> str:
     """A markdown table: per method, ``x`` to each threshold of target coverage, and the final coverages.
 
+    A method with :data:`~dcg.plotting.MIN_SEEDS_FOR_CI` seeds or more gets means and 95% confidence intervals; one
+    with fewer gets each seed's value, in seed order (``never`` for a seed that did not reach a threshold), since the
+    interval of 2 seeds is wider than the range of a coverage.
+
     Args:
         runs (Runs): complete runs with ``coverage_target``, ``coverage_space`` and the ``x`` columns.
 
@@ -128,6 +134,10 @@ def coverage_table(
         ...                "coverage_space": torch.tensor([0.2, 0.4])}]}
         >>> print(coverage_table(runs).splitlines()[2])
         | a | 1 | 1 | 1/1 | 2 | 1/1 | 0.90 | 0.40 |
+        >>> runs["a"].append({"env_steps": torch.tensor([1.0, 2.0]), "coverage_target": torch.tensor([0.2, 0.5]),
+        ...                   "coverage_space": torch.tensor([0.1, 0.2])})
+        >>> print(coverage_table(runs).splitlines()[2])  # 2 seeds: each seed's value
+        | a | 2 | 1; 2 | 2/2 | 2; never | 1/2 | 0.90; 0.50 | 0.40; 0.20 |
     """
     names = [name.replace("_", " ") for name in x]
     header = ["method", "seeds"]
@@ -142,6 +152,7 @@ def coverage_table(
     lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for method, seeds in runs.items():
         cells = [method, str(len(seeds))]
+        few = len(seeds) < MIN_SEEDS_FOR_CI
         for t in thresholds:
             parts, reached = [], 0
             for column in x:
@@ -151,20 +162,30 @@ def coverage_table(
                 if reached == 0:
                     parts.append("never")
                     break
-                parts.append(f"{mean:,.0f} ± {half:,.0f}" if reached > 1 else f"{mean:,.0f}")
+                if few:
+                    parts.append(summarise_seeds(values, "{:,.0f}", missing="never"))
+                else:
+                    parts.append(f"{mean:,.0f} ± {half:,.0f}" if reached > 1 else f"{mean:,.0f}")
             cells += [" / ".join(parts), f"{reached}/{len(seeds)}"]
         for key in ("coverage_target", "coverage_space"):
-            mean, half = mean_ci(torch.stack([r[key][-last:].mean() for r in seeds]))
-            text = f"{mean:.2f}" if len(seeds) < 2 else f"{mean:.2f} ± {half:.2f}"
-            cells.append("n/a" if torch.isnan(mean) else text)
+            finals = torch.stack([r[key][-last:].mean() for r in seeds])
+            mean, half = mean_ci(finals)
+            if few:
+                cells.append(summarise_seeds(finals))
+                continue
+            cells.append("n/a" if torch.isnan(mean) else f"{mean:.2f} ± {half:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
     ends = {column: int(next(iter(runs.values()))[0][column][-1]) for column in x}
     at = ", ".join(f"{v:,} {n if n.endswith('s') else n + 's'}" for v, n in zip(ends.values(), names, strict=True))
-    return "\n".join(lines) + (
-        "\n\nTo a threshold: mean ± 95% CI over the seeds that reached it; final coverage: "
-        + (f"at {at}" if last == 1 else f"each seed's mean over its last {last} evaluations, up to {at}")
-        + ", mean ± 95% CI over all seeds.\n"
-    )
+    final = f"at {at}" if last == 1 else f"each seed's mean over its last {last} evaluations, up to {at}"
+    if all(len(seeds) >= MIN_SEEDS_FOR_CI for seeds in runs.values()):
+        note = f"To a threshold: mean ± 95% CI over the seeds that reached it; final coverage: {final}, mean ± 95% CI "
+        return "\n".join(lines) + "\n\n" + note + "over all seeds.\n"
+    how = [f"Final coverage: {final}.", f"Fewer than {MIN_SEEDS_FOR_CI} seeds: each seed's value, in seed order"]
+    how[-1] += " (never: not reached)."
+    if any(len(seeds) >= MIN_SEEDS_FOR_CI for seeds in runs.values()):
+        how.append(f"{MIN_SEEDS_FOR_CI} seeds or more: mean ± 95% CI (to a threshold: over the seeds that reached it).")
+    return "\n".join(lines) + "\n\n" + " ".join(how) + "\n"
 
 
 def curriculum_distance(
@@ -386,6 +407,8 @@ def load_her_run(run_dir: str | Path) -> dict[str, Any]:
 
     Raises:
         FileNotFoundError: if ``config.yaml`` or ``initial_goals.pt`` is missing.
+        CheckpointError: if a file cannot be read, or holds more than tensors and plain containers (a run folder
+            from someone else is never unpickled as code).
         ValueError: if the initial goals are not a non-empty list of ``[n_envs, goal_dim]`` tensors of one goal size,
             or the discriminator is not one for that size.
 
@@ -404,7 +427,7 @@ def load_her_run(run_dir: str | Path) -> dict[str, Any]:
         if not (run_dir / name).is_file():
             raise FileNotFoundError(f"{run_dir / name} is missing: pass a recipes/her.py run folder.")
     config = yaml.safe_load((run_dir / "config.yaml").read_text()) or {}
-    initial_goals = torch.load(run_dir / "initial_goals.pt", weights_only=True)
+    initial_goals = load_plain(run_dir / "initial_goals.pt")
     if isinstance(initial_goals, torch.Tensor):
         initial_goals = list(initial_goals)
     shapes = [tuple(g.shape) if isinstance(g, torch.Tensor) else None for g in initial_goals]
@@ -412,16 +435,17 @@ def load_her_run(run_dir: str | Path) -> dict[str, Any]:
         raise ValueError(f"{run_dir / 'initial_goals.pt'} must be a non-empty list of [n_envs, goal_dim] tensors.")
     goal_dim = shapes[0][1]
     discriminator = None
-    state_path = run_dir / "checkpoint" / "state.pt"
+    folders = checkpoint_folders(run_dir)  # the newest checkpoint
+    state_path = folders[0] / "state.pt" if folders else run_dir / "checkpoint" / "state.pt"
     if state_path.is_file():
-        state = torch.load(state_path, weights_only=False, map_location="cpu")  # the recipe's own pickle
+        state = load_plain(state_path, map_location="cpu")  # tensors and plain containers only: never code
         d_state = (state.get("proposer") or {}).get("discriminator") if isinstance(state, Mapping) else None
         if d_state is not None:
             discriminator = _discriminator_from_state(d_state, goal_dim)
     targets = None
     targets_file = config.get("targets_file")
     if targets_file and Path(targets_file).is_file():
-        loaded = torch.load(targets_file, weights_only=True)
+        loaded = load_plain(targets_file)
         targets = (loaded["train"] if isinstance(loaded, Mapping) else loaded).float()
     return {
         "env": config.get("env"),

@@ -8,15 +8,22 @@ proposer. Two kinds of env:
   region; evaluation on ``n_eval_space`` uniform feasible goals (``"space"``) and ``n_eval_target`` target-region
   goals (``"target"``).
 * any other name is a gymnasium GoalEnv id (dict observations with ``observation``, ``achieved_goal``,
-  ``desired_goal`` and a vectorised ``compute_reward``; dcg's Shadow Hand ids, Fetch, ...), run as a
-  :class:`~dcg.envs.GoalEnvBatch` (several simulations in one process) or, with ``workers > 1``, a
-  :class:`~torchrl.envs.ParallelEnv` of ``workers`` of them. Its targets come from ``targets_file``: a
-  ``torch.save``d tensor ``[m, goal_dim]`` or a dict with ``train`` and ``validation`` tensors; evaluation covers the
-  validation targets (``"target"``).
+  ``desired_goal`` and a vectorised, sparse ``compute_reward``; dcg's Shadow Hand ids, gymnasium-robotics' Fetch,
+  Shadow Hand, PointMaze and AntMaze ids, ...), run as a :class:`~dcg.envs.GoalEnvBatch` (several simulations in one
+  process) or, with ``workers > 1``, a :class:`~torchrl.envs.ParallelEnv` of ``workers`` of them. Its targets come
+  from ``targets_file``: a ``torch.save``d tensor ``[m, goal_dim]`` or a dict with ``train`` and ``validation``
+  tensors; evaluation covers the validation targets (``"target"``). With ``targets_from_env=True`` and no file, the
+  targets are goals the env draws itself (the desired goals of resets with a fixed seed): ``n_targets`` training
+  ones from ``seed`` and ``n_eval_target`` validation ones from ``eval_seed``.
+
+The reward is the env's own, as it is: :attr:`Task.reward_range` is ``(-1, 0)`` for dcg's grids and for
+gymnasium-robotics' Fetch and Shadow Hand, ``(0, 1)`` for PointMaze and AntMaze (read off the env by
+:class:`~dcg.reward.GoalEnvReward`, which refuses dense rewards).
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import partial
@@ -29,11 +36,14 @@ from torchrl.envs import EnvBase, ParallelEnv
 
 from dcg.envs import LAYOUTS, GoalEnvBatch, get_layout, make_grid_env
 from dcg.envs.layout import Layout
+from dcg.envs.registry import ensure_registered
 from dcg.evaluation import grid_goal_sets
 from dcg.proposers import EnvGoalProposer, GoalProposer, UniformGoalProposer
 from dcg.reward import GoalEnvReward, GoalReward
 
-__all__ = ["UNIFORM_GOALS", "Task", "make_task"]
+__all__ = ["UNIFORM_GOALS", "Task", "env_drawn_goals", "make_task"]
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass
@@ -45,7 +55,7 @@ class Task:
         make_base (callable): ``make_base(n, seed, workers=1) -> EnvBase`` of batch ``[n]`` (``[workers, n //
             workers]`` for a ``ParallelEnv``), without goal transform.
         horizon (int): steps per episode.
-        reward_fn (GoalReward or GoalEnvReward): the sparse goal reward.
+        reward_fn (GoalReward or GoalEnvReward): the sparse goal reward (see :attr:`reward_range`).
         obs_dim, goal_dim, action_dim (int): the sizes.
         targets (tensor [m, goal_dim]): the training targets.
         eval_goals (dict of str to tensor): the evaluation goal sets, by name.
@@ -66,6 +76,20 @@ class Task:
     high: torch.Tensor | None = None
     layout: Layout | None = field(default=None, repr=False)
     uniform_env_kwargs: dict | None = None
+
+    @property
+    def reward_range(self) -> tuple[float, float]:
+        """``(lowest, highest)`` reward of :attr:`reward_fn`: ``(-1.0, 0.0)``, or ``(0.0, 1.0)`` for the Maze envs.
+
+        With rewards in ``[low, high]`` at every step, returns lie in ``[low, high] / (1 - gamma)``: the HER recipe
+        clips its critic's targets there.
+        """
+        return self.reward_fn.reward_range
+
+    @property
+    def terminate_on_success(self) -> bool:
+        """Whether the env ends an episode when its goal is reached (so relabelling must recompute ``terminated``)."""
+        return bool(getattr(self.reward_fn, "terminates_on_success", False))
 
     def uniform_proposer(self, kind: str = "uniform", seed: int | None = None) -> GoalProposer:
         """HER Uniform's (and PPO's) goals, of one of the :data:`UNIFORM_GOALS` kinds.
@@ -96,8 +120,31 @@ UNIFORM_GOALS = ("uniform_box", "uniform_feasible", "uniform")
 """The kinds of uniform goals :meth:`Task.uniform_proposer` makes."""
 
 
+def env_drawn_goals(env: gymnasium.Env, n: int, seed: int) -> torch.Tensor:
+    """``n`` goals a GoalEnv draws itself: the ``desired_goal`` of ``n`` resets, the first seeded with ``seed``.
+
+    Args:
+        env (gymnasium.Env): the env (it is reset ``n`` times).
+        n (int): how many goals.
+        seed (int): the first reset's seed; the others follow the env's own RNG.
+
+    Returns:
+        a float32 tensor ``[n, goal_dim]``.
+
+    Examples:
+        >>> import gymnasium, dcg
+        >>> from dcg.tasks import env_drawn_goals
+        >>> env = gymnasium.make("dcg/CrossGrid-v0")
+        >>> goals = env_drawn_goals(env, 3, seed=0)
+        >>> goals.shape, bool((goals == env_drawn_goals(env, 3, seed=0)).all())
+        (torch.Size([3, 2]), True)
+    """
+    goals = [np.asarray(env.reset(seed=seed if i == 0 else None)[0]["desired_goal"]).reshape(-1) for i in range(n)]
+    return torch.from_numpy(np.stack(goals).astype(np.float32)) if goals else torch.empty(0, 0)
+
+
 def _load_targets(path: str | Path) -> tuple[torch.Tensor, torch.Tensor]:
-    loaded = torch.load(path)
+    loaded = torch.load(path, weights_only=True)  # a targets file must not run code
     train, validation = (loaded["train"], loaded["validation"]) if isinstance(loaded, dict) else (loaded, loaded)
     return torch.as_tensor(train).float(), torch.as_tensor(validation).float()
 
@@ -113,6 +160,7 @@ def make_task(
     n_eval_target: int = 50,
     eval_seed: int = 1234,
     uniform_env_kwargs: dict | None = None,
+    targets_from_env: bool = False,
 ) -> Task:
     """The :class:`Task` of ``env`` (see the module docstring).
 
@@ -122,19 +170,23 @@ def make_task(
     Keyword Args:
         seed (int): seeds the grids' training targets. Default ``0``.
         n_targets (int): grids: the number of training targets. Default ``100``.
-        targets_file (str or Path, optional): gymnasium ids: the targets (required).
+        targets_file (str or Path, optional): gymnasium ids: the targets (required unless ``targets_from_env``).
         horizon (int, optional): gymnasium ids: the episode length. Default: the id's ``max_episode_steps``.
-        n_eval_space, n_eval_target (int): grids: the sizes of the evaluation sets. Defaults ``100`` and ``50``.
-        eval_seed (int): grids: seeds the evaluation sets. Default ``1234``.
+        n_eval_space, n_eval_target (int): the sizes of the evaluation sets (gymnasium ids: ``n_eval_target`` only,
+            with ``targets_from_env``). Defaults ``100`` and ``50``.
+        eval_seed (int): seeds the evaluation sets of the grids and of ``targets_from_env``. Default ``1234``.
         uniform_env_kwargs (dict, optional): gymnasium ids with an unbounded goal space: ``gymnasium.make`` keyword
             arguments of the env whose own goals are HER Uniform's (e.g. ``{"goal_distribution": "uniform"}`` for
             ``dcg/HandBlockRotateX-v0``, whose default goals are the targets' rotation).
+        targets_from_env (bool): gymnasium ids without ``targets_file``: draw the targets from the env's own goals
+            (see the module docstring) instead of failing. Default ``False``.
 
     Returns:
         the task.
 
     Raises:
-        ValueError: for a gymnasium id without ``targets_file`` or without a known episode length.
+        ValueError: for a gymnasium id without ``targets_file`` (and without ``targets_from_env``), without a known
+            episode length, or with a dense reward.
 
     Examples:
         >>> from dcg.tasks import make_task
@@ -143,6 +195,16 @@ def make_task(
         (150, 8, 2, torch.Size([10, 2]), ['space', 'target'])
         >>> task.make_base(4, 0).batch_size
         torch.Size([4])
+        >>> task.reward_range
+        (-1.0, 0.0)
+
+        A gymnasium-robotics PointMaze, evaluated on goals it draws itself (its reward: 1 on success, 0 otherwise):
+
+        >>> import pytest
+        >>> _ = pytest.importorskip("gymnasium_robotics")
+        >>> maze = make_task("PointMaze_UMaze-v3", targets_from_env=True, n_targets=4, n_eval_target=3)
+        >>> maze.horizon, maze.obs_dim, maze.goal_dim, maze.eval_goals["target"].shape, maze.reward_range
+        (300, 4, 2, torch.Size([3, 2]), (0.0, 1.0))
     """
     if env in LAYOUTS:
         layout = get_layout(env)
@@ -165,10 +227,19 @@ def make_task(
             high=torch.full((2,), layout.high),
             layout=layout,
         )
-    if not targets_file:
-        raise ValueError(f"env={env} (a gymnasium id) needs targets_file=<torch file of [m, goal_dim] goals>")
-    train, validation = _load_targets(targets_file)
+    if not targets_file and not targets_from_env:
+        raise ValueError(
+            f"env={env} (a gymnasium id) needs targets_file=<torch file of [m, goal_dim] goals>, unless it runs on "
+            "the goals it draws itself (goals=env in recipes/her.py)"
+        )
+    ensure_registered(env)
     gym_env = gymnasium.make(env)
+    if targets_file:
+        train, validation = _load_targets(targets_file)
+    else:
+        train = env_drawn_goals(gym_env, n_targets, seed)
+        validation = env_drawn_goals(gym_env, n_eval_target, eval_seed)
+        logger.info("%s: %d targets and %d evaluation goals drawn by the env", env, len(train), len(validation))
     spec = gym_env.spec
     horizon = horizon or (spec.max_episode_steps if spec else None) or getattr(gym_env.unwrapped, "horizon", 0)
     if not horizon:
@@ -177,6 +248,11 @@ def make_task(
     goal_space = space["desired_goal"]
     low, high = (torch.as_tensor(np.asarray(b), dtype=torch.float32) for b in (goal_space.low, goal_space.high))
     bounded = bool(torch.isfinite(low).all() and torch.isfinite(high).all())
+
+    try:
+        reward_fn = GoalEnvReward(gym_env)
+    except ValueError as error:  # a dense reward
+        raise ValueError(f"env={env}: {error}") from error
 
     def make_gym(n: int, seed: int, workers: int = 1) -> EnvBase:
         if workers <= 1:
@@ -192,7 +268,7 @@ def make_task(
         name=env,
         make_base=make_gym,
         horizon=int(horizon),
-        reward_fn=GoalEnvReward(gym_env),
+        reward_fn=reward_fn,
         obs_dim=space["observation"].shape[-1],
         goal_dim=space["desired_goal"].shape[-1],
         action_dim=gym_env.action_space.shape[-1],

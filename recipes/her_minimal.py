@@ -4,13 +4,22 @@ Collector -> TransformedEnv(CrossGrid, ResetGoal(uniform proposer)) -> TensorDic
 Compose(HindsightRelabel, CatTensors)) -> DDPGLoss. Nothing here is specific to dcg except the three goal pieces;
 the full Directed HER recipe builds on the same skeleton.
 
-    python recipes/her_minimal.py                # 20 cycles of 8 episodes
+    python recipes/her_minimal.py                # 20 cycles of 8 episodes: 24,000 env steps, 800 updates
     python recipes/her_minimal.py --cycles 3     # a smoke run
+
+What it shows is the plumbing, not learning: 24,000 env steps are too few for a policy to reach uniform goals of
+CrossGrid (``recipes/her.py`` with ``recipes/configs/her_grid.yaml`` covers 0.25-0.45 of the space after 45,000,
+``tests/recipes/test_her_learning.py``), so the share of episodes reaching their own goal stays at chance level
+(the goals that happen to lie near the start). Each cycle's line shows what hindsight relabelling does to the data
+the critic learns from: ``relabelled``, the share of sampled transitions given a hindsight goal (about
+``k / (k + 1) = 0.8``), and ``rewarded``, the share of sampled transitions whose goal is reached (reward ``0``),
+which relabelling lifts far above the episodes' own success rate. The script prints the two means over the run at
+the end.
 """
 
 import argparse
 import logging
-import time
+import sys
 
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
@@ -34,7 +43,8 @@ parser.add_argument("--updates", type=int, default=40, help="gradient updates pe
 parser.add_argument("--batch", type=int, default=256)
 parser.add_argument("--seed", type=int, default=0)
 args = parser.parse_args()
-logging.basicConfig(level=logging.WARNING)
+logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stdout)
+logger = logging.getLogger("her_minimal")
 torch.manual_seed(args.seed)
 
 # -- env: every episode's goal comes from a proposer, written at (partial) reset by ResetGoal ----------------------
@@ -85,7 +95,7 @@ collector = Collector(
     total_frames=args.cycles * args.envs * args.horizon,
     auto_register_policy_transforms=True,
 )
-start = time.perf_counter()
+own, rewarded = [], []
 for cycle, data in enumerate(collector):
     buffer.extend(data.exclude("policy_input", ("next", "policy_input")).reshape(-1))
     for _ in range(args.updates):
@@ -98,9 +108,23 @@ for cycle, data in enumerate(collector):
         optim_critic.step()
         target_update.step()
     success = data["next", "success"].any(-2).float().mean().item()
-    print(
-        f"cycle {cycle:3d}  episodes reaching their goal {success:6.1%}  critic loss "
-        f"{losses['loss_value'].item():.4f}  relabelled {batch['relabelled'].float().mean().item():.2f}  "
-        f"{time.perf_counter() - start:5.1f} s"
+    reached = (batch["next", "reward"] == 0).float().mean().item()  # the sampled goals reached, hindsight ones included
+    own.append(success)
+    rewarded.append(reached)
+    logger.info(
+        "cycle %3d  episodes reaching their own goal %6.1f%%  sampled transitions: relabelled %.2f, rewarded %.2f  "
+        "critic loss %.4f",
+        cycle,
+        100 * success,
+        batch["relabelled"].float().mean().item(),
+        reached,
+        losses["loss_value"].item(),
     )
 collector.shutdown()
+logger.info(
+    "over the run: %.1f%% of the episodes reached their own goal, %.1f%% of the sampled transitions were rewarded "
+    "(hindsight goals). Learning to reach CrossGrid's goals takes far longer: recipes/her.py "
+    "config=recipes/configs/her_grid.yaml goals=uniform_feasible.",
+    100 * sum(own) / len(own),
+    100 * sum(rewarded) / len(rewarded),
+)

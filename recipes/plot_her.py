@@ -1,10 +1,13 @@
 """Plots and a table from a sweep of recipes/her.py runs (thesis Figures 4.9, 4.10, 4.11).
 
     python recipes/plot_her.py root=results/her env=crossgrid out=docs/results [max_steps=60000]
+    python recipes/plot_her.py root=results/fetch env=FetchReach-v4 out=results/fetch     # a goals=env run
 
 Reads ``<root>/<env>_<method>_s<seed>/metrics.csv`` (up to ``max_steps`` env steps; runs shorter than their method's
-longest are left out); writes ``<out>/<name>_coverage.png`` (whole-space, where measured, and target coverage, mean
-and 95% confidence interval over seeds) and ``<out>/<name>_table.md`` (env steps to 50% and 90% target coverage),
+longest are left out); writes ``<out>/<name>_coverage.png`` (whole-space, where measured, and target coverage: the
+mean over seeds, with its 95% confidence interval from 5 seeds on and each seed's curve below 5) and
+``<out>/<name>_table.md`` (env steps to 50% and 90% target coverage; from 5 seeds on mean ± 95% CI, below 5 each
+seed's value),
 ``<name>`` being the env's last path part (``HandReachThumbsUp-v0`` for ``dcg/HandReachThumbsUp-v0``), and prints
 the table. For the grids also ``<out>/<env>_initial_goals.png``, the initial goals of one Directed HER run over time
 (for hand runs: ``python -m dcg.envs.hand_render --run <run dir>``); for the Shadow Hand ids
@@ -24,7 +27,7 @@ from matplotlib.figure import Figure
 from dcg.envs import LAYOUTS
 from dcg.envs.gym import HAND_ENV_IDS
 from dcg.envs.hand_targets import load_hand_targets
-from dcg.plotting import mean_ci, plot_curves, plot_goal_snapshots
+from dcg.plotting import plot_curves, plot_goal_snapshots, summarise_seeds
 from dcg.runs import complete_runs, coverage_table, curriculum_distance, curves, load_runs
 
 ORDER = ("directed", "directed_prio", "targets", "l2", "uniform_box", "uniform_feasible", "uniform")
@@ -47,7 +50,7 @@ def curriculum_curves(root: Path, env: str, cycles: dict[str, int]) -> tuple[dic
         label = "rotation to the nearest training target (rad)"
     out = {}
     for method, n in cycles.items():
-        seeds = [torch.load(f) for f in sorted(root.glob(f"{env}_{method}_s*/initial_goals.pt"))]
+        seeds = [torch.load(f, weights_only=True) for f in sorted(root.glob(f"{env}_{method}_s*/initial_goals.pt"))]
         rows = [curriculum_distance(goals[:n], targets, distance) for goals in seeds if len(goals) >= n]
         rows = [r for r in rows if not r.isnan().all()]  # HER Targets: every goal is a target
         if rows:
@@ -60,14 +63,14 @@ def curriculum_table(lines: dict, runs: dict, label: str, last: int) -> str:
 
     ``lines`` as :func:`curriculum_curves` returns them; ``runs[method]``: the runs, with their ``train_success``
     columns (the episodes' own initial goals reached). Each seed's value (its distance at the first cycle with goals
-    of its own, its mean over the last ``last`` cycles), then mean ± 95% CI over the seeds.
+    of its own, its mean over the last ``last`` cycles), then mean ± 95% CI over the seeds from 5 seeds on, each
+    seed's value below (:func:`dcg.plotting.summarise_seeds`).
     """
 
     def cell(values: torch.Tensor | None) -> str:
         if values is None or values.isnan().all():
             return "n/a"
-        mean, half = mean_ci(values)
-        return f"{mean:.2f}" if half.isnan() else f"{mean:.2f} ± {half:.2f}"
+        return summarise_seeds(values)
 
     def first_defined(d: torch.Tensor) -> torch.Tensor:  # the first cycle with goals of the curriculum's own
         return torch.stack([row[~row.isnan()][0] if (~row.isnan()).any() else row[0] for row in d])
@@ -90,7 +93,10 @@ def curriculum_table(lines: dict, runs: dict, label: str, last: int) -> str:
             cell(torch.stack([r["train_success"][-last:].mean() for r in seeds])),
         ]
         out.append("| " + " | ".join(cells) + " |")
-    note = "\n\nEach seed's value, then mean ± 95% CI over seeds; n/a: no initial goal of the method's own choosing.\n"
+    note = (
+        "\n\nPer seed, its value; then mean ± 95% CI over the seeds (with fewer than 5 seeds: each seed's value, in "
+        "seed order); n/a: no initial goal of the method's own choosing.\n"
+    )
     return "\n".join(out) + note
 
 
@@ -137,7 +143,7 @@ def main(argv: list[str]) -> None:
 
     goals_file = next(iter(sorted(root.glob(f"{env}_directed_s*/initial_goals.pt"))), None)
     if goals_file is not None and env in LAYOUTS:  # hand runs: python -m dcg.envs.hand_render --run <dir>
-        goals = torch.load(goals_file)
+        goals = torch.load(goals_file, weights_only=True)
         picks = sorted({int(i) for i in torch.linspace(0, len(goals) - 1, 10).round().tolist()})
         fig = plot_goal_snapshots(env, goals, picks)
         fig.savefig(out / f"{env}_initial_goals.png", dpi=100)

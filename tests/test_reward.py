@@ -129,3 +129,58 @@ def test_attributes_and_repr():
     assert reward_fn.squared is False
     assert repr(reward_fn) == "GoalReward(threshold=0.05, squared=False)"
     assert GoalReward().threshold == 0.02 and GoalReward().squared is True
+
+
+# -- GoalEnvReward: the env's own reward, its convention read off the env ------------------------------------------
+def test_goal_reward_range():
+    assert GoalReward(0.02).reward_range == (-1.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    "env_id, values",
+    [
+        ("dcg/CrossGrid-v0", (-1.0, 0.0)),
+        ("FetchReach-v4", (-1.0, 0.0)),
+        ("dcg/HandBlockRotateX-v0", (-1.0, 0.0)),  # quaternion goals: the failure value from the conventions
+        ("PointMaze_UMaze-v3", (0.0, 1.0)),
+        ("AntMaze_UMaze-v5", (0.0, 1.0)),
+    ],
+)
+def test_sparse_conventions_are_read_off_the_env(env_id, values):
+    import gymnasium
+
+    import dcg  # noqa: F401  (registers dcg's ids)
+    from dcg.envs.registry import ensure_registered
+    from dcg.reward import GoalEnvReward, sparse_reward_values
+
+    if env_id != "dcg/CrossGrid-v0":
+        pytest.importorskip("gymnasium_robotics")
+    ensure_registered(env_id)
+    env = gymnasium.make(env_id)
+    assert sparse_reward_values(env) == values
+    reward_fn = GoalEnvReward(env)
+    assert reward_fn.reward_range == values and reward_fn.success_reward == values[1]
+    goal = torch.as_tensor(env.reset(seed=0)[0]["desired_goal"], dtype=torch.float32)[None]
+    far = goal + 100.0 if env_id != "dcg/CrossGrid-v0" else -goal.sign()  # the grid's box is [-1, 1]
+    if "Block" not in env_id:  # a reached goal is a success, a far one not, whichever the convention
+        assert reward_fn.success(torch.cat([goal, goal]), torch.cat([goal, far])).tolist() == [True, False]
+        assert reward_fn(goal, goal).item() == values[1]
+
+
+def test_a_declared_convention_the_env_contradicts_is_refused():
+    import gymnasium
+
+    from dcg.reward import GoalEnvReward
+
+    pytest.importorskip("gymnasium_robotics")
+    import gymnasium_robotics  # noqa: F401  (registers the ids)
+
+    maze = gymnasium.make("PointMaze_UMaze-v3")
+    with pytest.raises(ValueError, match=r"rewards 1\.0 when its goal is reached and 0\.0 otherwise, not 0\.0"):
+        GoalEnvReward(maze, success_reward=0.0)
+    assert GoalEnvReward(maze, success_reward=1.0).reward_range == (0.0, 1.0)
+    for dense in ("PointMaze_UMazeDense-v3", "FetchReachDense-v4"):
+        with pytest.raises(ValueError, match="not a sparse goal reward"):
+            GoalEnvReward(gymnasium.make(dense))
+    assert not GoalEnvReward(maze).terminates_on_success  # continuing by default
+    assert GoalEnvReward(gymnasium.make("PointMaze_UMaze-v3", continuing_task=False)).terminates_on_success

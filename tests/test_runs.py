@@ -1,10 +1,13 @@
 """dcg.runs: loading a sweep's metrics and the coverage table."""
 
 import math
+import os
 
 import pytest
 import torch
+import yaml
 
+from dcg.checkpoint import CheckpointError
 from dcg.runs import (
     area_under_curve,
     compare_seeds,
@@ -12,6 +15,7 @@ from dcg.runs import (
     coverage_table,
     curves,
     final_value,
+    load_her_run,
     load_runs,
     seeds_to_decide,
 )
@@ -40,18 +44,33 @@ def test_load_order_complete_and_table(tmp_path):
 
     lines = coverage_table(runs, x=("iteration", "env_steps")).splitlines()
     b, a = lines[2], lines[3]
-    # b: 50% at iterations 2 and 1 (mean 1.5, t(1) CI 6.35), 90% at 3 and 2; a never gets there
-    assert b.startswith("| b | 2 | 2 ± 6 / 150 ± 635 | 2/2 | 2 ± 6 / 250 ± 635 | 2/2 | 0.92 ± 0.32 | 0.35 ± 0.64 |")
+    # b (2 seeds: each seed's value): 50% at iterations 2 and 1, 90% at 3 and 2; a never gets there
+    assert b == "| b | 2 | 2; 1 / 200; 100 | 2/2 | 3; 2 / 300; 200 | 2/2 | 0.95; 0.90 | 0.30; 0.40 |"
     assert a == "| a | 1 | never | 0/1 | never | 0/1 | 0.10 | 0.60 |"
-    assert "at 3 iterations, 300 env steps" in lines[-1]
+    assert "at 3 iterations, 300 env steps" in lines[-1] and "Fewer than 5 seeds: each seed's value" in lines[-1]
+    assert "±" not in "\n".join(lines)
 
-    # the final coverages as each seed's mean over its last 2 evaluations: b (0.6 + 0.95) / 2 and 0.9, mean 0.84
+    # the final coverages as each seed's mean over its last 2 evaluations: b (0.6 + 0.95) / 2 and 0.9
     lines = coverage_table(runs, x=("iteration",), last=2).splitlines()
     assert "target coverage, mean of the last 2 evaluations" in lines[0]
-    assert lines[2].endswith("| 0.84 ± 0.79 | 0.28 ± 0.32 |") and lines[3].endswith("| 0.05 | 0.55 |")
+    assert lines[2].endswith("| 0.77; 0.90 | 0.25; 0.30 |") and lines[3].endswith("| 0.05 | 0.55 |")
     assert "mean over its last 2 evaluations, up to 3 iterations" in lines[-1]
     with pytest.raises(ValueError, match="last must be an int >= 1"):
         coverage_table(runs, last=0)
+
+
+def test_five_seeds_or_more_get_a_confidence_interval(tmp_path):
+    """With 5 seeds: mean ± 95% CI (t(4) = 2.776); a seed that never reaches a threshold is left out of its mean."""
+    targets = [0.6, 0.7, 0.8, 0.9, 0.4]  # seed 4 never reaches 50%
+    for seed, final in enumerate(targets):
+        write_run(tmp_path, f"grid_m_s{seed}", [(1, 100, 0.1, 0.0), (2, 200, 0.2, final)])
+    runs = complete_runs(load_runs(tmp_path, "grid", ("iteration", "env_steps", "coverage_space", "coverage_target")))
+    lines = coverage_table(runs).splitlines()
+    std = torch.tensor(targets).std().item()
+    half = 2.776 * std / 5**0.5
+    assert lines[2].startswith("| m | 5 | 200 ± 0 | 4/5 | 200 | 1/5 | ")
+    assert lines[2].endswith(f"| {sum(targets) / 5:.2f} ± {half:.2f} | 0.20 ± 0.00 |")
+    assert lines[-1].startswith("To a threshold: mean ± 95% CI over the seeds that reached it; final coverage: at 200")
 
 
 # -- verdicts ------------------------------------------------------------------------------------------------------
@@ -109,3 +128,20 @@ def test_area_under_curve_and_final_value():
         area_under_curve(x, y[:2])
     with pytest.raises(ValueError, match="last"):
         final_value(y, last=0)
+
+
+def test_load_her_run_never_runs_code_from_the_folder(tmp_path):
+    class RunsCode:
+        def __reduce__(self):
+            return (os.makedirs, (str(tmp_path / "ran"),))
+
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump({"env": "crossgrid", "targets_file": None}))
+    torch.save([torch.zeros(3, 2)], tmp_path / "initial_goals.pt")
+    (tmp_path / "checkpoint").mkdir()
+    torch.save({"cycle": 1, "proposer": {"discriminator": RunsCode()}}, tmp_path / "checkpoint" / "state.pt")
+    with pytest.raises(CheckpointError, match=r"state\.pt holds objects other than tensors"):
+        load_her_run(tmp_path)
+    torch.save([RunsCode()], tmp_path / "initial_goals.pt")
+    with pytest.raises(CheckpointError, match=r"initial_goals\.pt holds objects other than tensors"):
+        load_her_run(tmp_path)
+    assert not (tmp_path / "ran").exists()

@@ -1,8 +1,8 @@
 """``k`` copies of one gymnasium GoalEnv as one batched TorchRL env, stepped in one process.
 
 :class:`GoalEnvBatch` is dcg's replacement of ``SerialEnv(k, lambda: TransformedEnv(GymEnv(id), DoubleToFloat()))``
-for gymnasium-robotics-style goal envs (the Shadow Hand envs of :mod:`dcg.envs.hand`, Fetch, dcg's grid ids). Two
-things differ from TorchRL's :class:`~torchrl.envs.GymEnv`:
+for gymnasium-robotics-style goal envs (the Shadow Hand envs of :mod:`dcg.envs.hand`, Fetch, PointMaze, AntMaze, dcg's
+grid ids). Two things differ from TorchRL's :class:`~torchrl.envs.GymEnv`:
 
 * speed: the ``k`` simulations are stepped in a plain Python loop inside one ``_step`` and the outputs are written
   into numpy arrays (one ``torch.from_numpy`` per entry), so TorchRL's per-step cost (tensordict bookkeeping,
@@ -32,6 +32,8 @@ from torchrl.data import Bounded, Categorical, Composite, TensorSpec, Unbounded
 from torchrl.envs import EnvBase
 
 from dcg._compat import robot_is_success, robot_simulate_step, tensordict_unchecked
+from dcg.envs.registry import ensure_registered
+from dcg.reward import sparse_reward_values
 
 try:  # optional (dcg[robotics]): the batched reward of gymnasium-robotics' MuJoCo envs
     from gymnasium_robotics.envs.robot_env import MujocoRobotEnv
@@ -117,9 +119,12 @@ class GoalEnvBatch(EnvBase):
     Entries (batch ``[k]``): every Box of the observation dict (float32 ``observation``, ``achieved_goal``,
     ``desired_goal`` and any other), ``success`` ``[k, 1]`` (bool); after a step ``reward`` ``[k, 1]`` (float32, the
     simulation's own), ``done``, ``terminated``, ``truncated`` ``[k, 1]``. ``action`` ``[k, *action_shape]`` from the
-    action space (``Bounded`` when the space is). ``success`` is ``info["is_success"]`` when the env reports it,
-    else ``compute_reward(achieved, desired) >= 0`` at reset and ``reward >= 0`` after a step (the sparse ``0`` /
-    ``-1`` convention).
+    action space (``Bounded`` when the space is). ``success`` is the env's own: ``info["is_success"]``
+    (gymnasium-robotics' Fetch and Shadow Hand, dcg's envs), else ``info["success"]`` (PointMaze, AntMaze), else read
+    off the reward with the env's sparse convention (``0`` / ``-1`` or ``1`` / ``0``, see
+    :func:`dcg.reward.sparse_reward_values`). Where the env reports success *and* its reward is sparse, every step
+    checks that the two agree: a reward convention that contradicts the env's success raises a ``RuntimeError``
+    rather than being learnt from silently.
 
     The goal: ``desired_goal`` is also in the state spec and read from the step input; a simulation whose goal in the
     input differs from the one it reported last gets ``unwrapped.goal`` set to it (cast to the dtype of its
@@ -128,7 +133,11 @@ class GoalEnvBatch(EnvBase):
     through, alone, in a :class:`~torchrl.envs.Compose` or on top of a ``SerialEnv`` / ``ParallelEnv`` of
     ``GoalEnvBatch``. Between a reset and the first step a simulation still holds the goal it drew itself (the
     reset output's ``success`` is for that goal; pass ``ResetGoal(..., reward_fn=dcg.reward.GoalEnvReward(...))``
-    where the reset-time success matters).
+    where the reset-time success matters). ``goal`` is where every gymnasium-robotics GoalEnv keeps its desired goal
+    (Fetch and the Shadow Hand from construction, PointMaze and AntMaze from their first reset, which draws it); for
+    the Maze envs the goal's marker is moved too (their ``update_target_site_pos``). An env without a ``goal``
+    attribute runs with its own goals only: telling it another one raises a ``TypeError``. Without a goal transform
+    on top, the simulations keep the goals they draw themselves at reset (standard HER: nothing is overridden).
 
     Episodes: ``terminated`` is the simulation's own; ``truncated`` is the simulation's own or-ed with the time limit
     ``horizon`` that :class:`GoalEnvBatch` counts itself. Partial resets through a ``"_reset"`` mask reset only the
@@ -187,6 +196,17 @@ class GoalEnvBatch(EnvBase):
         >>> td = hand.rand_step(hand.reset())
         >>> td["next", "observation"].shape, td["next", "desired_goal"].dtype, hand.horizon
         (torch.Size([2, 63]), torch.float32, 50)
+
+        A PointMaze (its goal drawn at reset; its reward ``1`` at the goal, ``0`` otherwise; success its
+        ``info["success"]``), told to reach where it starts:
+
+        >>> maze = GoalEnvBatch("PointMaze_UMaze-v3", 2, seed=0)
+        >>> td = maze.reset()
+        >>> td["desired_goal"] = td["achieved_goal"].clone()
+        >>> td["action"] = torch.zeros(2, 2)
+        >>> out = maze.step(td)["next"]
+        >>> out["reward"].view(-1).tolist(), out["success"].view(-1).tolist(), maze.horizon
+        ([1.0, 1.0], [True, True], 300)
     """
 
     def __init__(
@@ -203,6 +223,7 @@ class GoalEnvBatch(EnvBase):
         env_kwargs = dict(env_kwargs or {})
         if isinstance(env, str):
             env_id = env
+            ensure_registered(env_id)  # gymnasium-robotics' ids are registered when it is imported
             spec = gymnasium.spec(env_id)
             sims = [gymnasium.make(env_id, disable_env_checker=True, **env_kwargs).unwrapped for _ in range(k)]
         elif callable(env):
@@ -216,8 +237,6 @@ class GoalEnvBatch(EnvBase):
         space = sims[0].observation_space
         if not isinstance(space, spaces.Dict) or any(key not in space.spaces for key in GOAL_KEYS):
             raise TypeError(f"{env_id}: a GoalEnv needs a Dict observation space with keys {GOAL_KEYS}, got {space}.")
-        if not hasattr(first, "goal"):
-            raise TypeError(f"{env_id}: the unwrapped env has no `goal` attribute to set the desired goal through.")
         horizon = max_episode_steps
         if horizon is None:
             horizon = getattr(spec, "max_episode_steps", None) or getattr(first, "horizon", None)
@@ -241,6 +260,10 @@ class GoalEnvBatch(EnvBase):
         self._action_dtype = np.dtype(action_space.dtype)
         self._make_specs(space, action_space)
         self._batched_robot = _batched_robot_envs(sims)
+        try:  # the env's sparse reward values (failure, success), to read success off rewards and check it
+            self._sparse: tuple[float, float] | None = sparse_reward_values(first)
+        except (TypeError, ValueError):  # a compute_reward that is not vectorised: success from the env's info only
+            self._sparse = None
         self._elapsed = np.zeros(k, dtype=np.int64)
         self._pending_seeds: list[int | None] = [None] * k
         self._last: dict[str, np.ndarray] | None = None  # the last observation and success of every sim
@@ -308,11 +331,54 @@ class GoalEnvBatch(EnvBase):
             changed = np.flatnonzero(differs.reshape(k, -1).any(1))
         for i in changed:
             sim = self.unwrapped_sims[i]
+            if not hasattr(sim, "goal"):
+                raise TypeError(
+                    f"{self.env_id}: the unwrapped env has no `goal` attribute to set the desired goal through, so it "
+                    "can only run with the goals it draws itself: put no goal transform (ResetGoal) on top of it (in "
+                    "recipes/her.py: goals=env)."
+                )
             new = value[i].astype(self._goal_dtype)
-            current = getattr(sim, "goal", None)
+            current = sim.goal
             if current is not None and np.size(current) == new.size:
                 new = new.reshape(np.shape(current))
             sim.goal = new
+            move_marker = getattr(sim, "update_target_site_pos", None)  # the Maze envs' goal marker (rendering only)
+            if callable(move_marker):
+                move_marker()
+
+    def _reward_success(self, reward: Any) -> np.ndarray:
+        """Success read off sparse rewards (either convention)."""
+        if self._sparse is None:
+            raise RuntimeError(
+                f"{self.env_id}: the env reports neither info['is_success'] nor info['success'] and its reward is not "
+                "sparse, so GoalEnvBatch cannot tell whether a goal was reached."
+            )
+        failure, success = self._sparse
+        reward = np.asarray(reward, dtype=np.float64)
+        return reward > (success + failure) / 2 if success > failure else reward < (success + failure) / 2
+
+    def _info_success(self, info: Mapping[str, Any], reward: Any) -> bool:
+        """The env's own success: ``info["is_success"]``, else ``info["success"]``, else read off the reward."""
+        for key in ("is_success", "success"):
+            if key in info:
+                return bool(info[key])
+        return bool(self._reward_success(reward))
+
+    def _check_success(self, rewards: Any, successes: Any) -> None:
+        """Raise if the env's reported success contradicts its sparse reward (a wrong convention somewhere)."""
+        if self._sparse is None:
+            return
+        derived = self._reward_success(rewards).reshape(-1)
+        reported = np.asarray(successes, dtype=bool).reshape(-1)
+        if (derived != reported).any():
+            i = int(np.flatnonzero(derived != reported)[0])
+            failure, success = self._sparse
+            raise RuntimeError(
+                f"{self.env_id}: simulation {i} reports success {bool(reported[i])} with reward "
+                f"{np.asarray(rewards, dtype=np.float64).reshape(-1)[i]}, but its compute_reward rewards {success} on "
+                f"success and {failure} otherwise: the env's success and reward disagree, so neither can be trusted "
+                "as the other (check the env's reward_type and any reward wrapper)."
+            )
 
     def sim_goals(self) -> torch.Tensor:
         """The goal each simulation holds now (its ``unwrapped.goal``), as a float32 tensor ``[k, *goal_shape]``.
@@ -335,11 +401,11 @@ class GoalEnvBatch(EnvBase):
         for i in indices:
             seed, self._pending_seeds[i] = self._pending_seeds[i], None
             obs, info = self.sims[i].reset(seed=seed)
-            if "is_success" in info:
-                success = bool(info["is_success"])
+            if "is_success" in info or "success" in info:
+                success = self._info_success(info, None)
             else:
                 reward = self.unwrapped_sims[i].compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
-                success = bool(np.asarray(reward) >= 0)
+                success = bool(self._reward_success(reward))
             observations.append(obs)
             successes.append(success)
         self._elapsed[indices] = 0
@@ -379,6 +445,7 @@ class GoalEnvBatch(EnvBase):
         else:
             source, rewards, successes, term, trunc = self._step_each(actions)
         self._elapsed += 1
+        self._check_success(rewards, successes)
         source["success"] = np.asarray(successes, dtype=bool).reshape(k, 1)
         self._last, self._held = source, source["desired_goal"].copy()
         source = dict(source)
@@ -401,7 +468,7 @@ class GoalEnvBatch(EnvBase):
             rewards.append(reward)
             terminated.append(term)
             truncated.append(trunc)
-            successes.append(info.get("is_success", reward >= 0))
+            successes.append(self._info_success(info, reward))
         return self._stack(observations), rewards, successes, terminated, truncated
 
     def _step_robot_envs(self, actions: np.ndarray) -> tuple:
@@ -449,7 +516,8 @@ class GoalEnvBatch(EnvBase):
             obs, r, term, trunc, info = self.sims[i].step(actions[i])
             for key in self._obs_keys:
                 source[key][i] = obs[key]
-            source["success"][i, 0] = bool(info.get("is_success", r >= 0))
+            source["success"][i, 0] = self._info_success(info, r)
+            self._check_success(r, source["success"][i, 0])
             reward[i, 0] = r
             self._elapsed[i] += 1
             flags["terminated"][i, 0] = term

@@ -2,7 +2,9 @@
 
 Both envs run the physics of the TorchRL envs (:func:`dcg.envs.grid.point_mass_step` and
 :func:`dcg.envs.grid.grid_observation`) and the reward of :class:`dcg.reward.GoalReward`, so a trajectory is the same
-whichever API steps it. Importing this module (or :mod:`dcg`) registers two grid ids:
+whichever API steps it. Two grid ids run them (registered by :func:`dcg.envs.registry.register_envs`, which
+``import dcg`` and importing this module run, with string entry points: registering imports neither torch nor
+this module):
 
 * ``"dcg/CrossGrid-v0"`` and ``"dcg/MazeGrid-v0"``: :func:`gymnasium.make` gives a :class:`GridGoalEnv`;
   :func:`gymnasium.make_vec` gives a :class:`GridGoalVectorEnv` (one batched torch env, no Python loop over the
@@ -13,8 +15,8 @@ The envs truncate their episodes themselves after ``horizon`` steps (default ``1
 without ``max_episode_steps`` and :func:`gymnasium.make` adds no :class:`~gymnasium.wrappers.TimeLimit` (passing
 ``max_episode_steps=k`` to ``make`` still adds one, which then truncates at ``min(k, horizon)``).
 
-It also registers the Shadow Hand ids of :mod:`dcg.envs.hand` (:data:`HAND_ENV_IDS`), with string entry points so
-that registering imports neither gymnasium-robotics nor mujoco; :func:`gymnasium.make` of them needs
+The same function registers the Shadow Hand ids of :mod:`dcg.envs.hand` (:data:`HAND_ENV_IDS`), so that
+registering imports neither gymnasium-robotics nor mujoco; :func:`gymnasium.make` of them needs
 ``pip install 'dcg[robotics]'`` and says so otherwise:
 
 * ``"dcg/HandReachThumbsUp-v0"``: :class:`dcg.envs.hand.HandReachThumbsUpEnv`, truncated after 50 steps.
@@ -37,21 +39,13 @@ from matplotlib.figure import Figure
 
 from dcg.envs.grid import grid_observation, point_mass_step
 from dcg.envs.layout import Layout, get_layout
+from dcg.envs.registry import ENV_IDS, HAND_ENV_IDS, register_envs
 from dcg.plotting import draw_layout
 from dcg.reward import GoalReward
 
 __all__ = ["GridGoalEnv", "GridGoalVectorEnv", "register_envs", "ENV_IDS", "HAND_ENV_IDS"]
 
 logger = logging.getLogger(__name__)
-
-ENV_IDS: dict[str, str] = {"dcg/CrossGrid-v0": "crossgrid", "dcg/MazeGrid-v0": "mazegrid"}
-"""The registered ids and the layout each one runs."""
-
-HAND_ENV_IDS: dict[str, tuple[str, int]] = {
-    "dcg/HandReachThumbsUp-v0": ("dcg.envs.hand:HandReachThumbsUpEnv", 50),
-    "dcg/HandBlockRotateX-v0": ("dcg.envs.hand:HandBlockRotateXEnv", 75),
-}
-"""The Shadow Hand ids: entry point and ``max_episode_steps`` (thesis Tables 4.2 and 4.4)."""
 
 # (max_speed, max_acceleration as a fraction of max_speed): the defaults of dcg.envs.CrossGrid and dcg.envs.MazeGrid.
 _LAYOUT_PHYSICS: dict[str, tuple[float, float]] = {"crossgrid": (0.01, 1 / 25), "mazegrid": (0.02, 1 / 5)}
@@ -486,38 +480,6 @@ class GridGoalVectorEnv(VectorEnv[dict[str, np.ndarray], np.ndarray, np.ndarray]
     def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any = None) -> np.ndarray:
         """As :meth:`GridGoalEnv.compute_reward`: float32 rewards of the broadcast leading shape."""
         return _compute_reward(self.reward_fn, achieved_goal, desired_goal)
-
-
-def register_envs() -> None:
-    """Register ``"dcg/CrossGrid-v0"``, ``"dcg/MazeGrid-v0"`` and the Shadow Hand ids with gymnasium (idempotent).
-
-    Each grid id has :class:`GridGoalEnv` as entry point and :class:`GridGoalVectorEnv` as vector entry point, with
-    the layout as the only kwarg (the physics defaults are those of :class:`GridGoalEnv`). No ``max_episode_steps``:
-    the envs truncate at ``horizon`` themselves. The hand ids of :data:`HAND_ENV_IDS` get a string entry point (no
-    import of gymnasium-robotics until ``make``) and their ``max_episode_steps``.
-
-    Examples:
-        >>> import gymnasium
-        >>> from dcg.envs.gym import register_envs
-        >>> register_envs()
-        >>> "dcg/MazeGrid-v0" in gymnasium.registry
-        True
-    """
-    for env_id, layout in ENV_IDS.items():
-        if env_id in gymnasium.registry:
-            continue
-        gymnasium.register(
-            id=env_id,
-            entry_point=f"{__name__}:GridGoalEnv",
-            vector_entry_point=f"{__name__}:GridGoalVectorEnv",
-            kwargs={"layout": layout},
-        )
-        logger.debug("registered gymnasium id %s (layout %s)", env_id, layout)
-    for env_id, (entry_point, max_episode_steps) in HAND_ENV_IDS.items():
-        if env_id in gymnasium.registry:
-            continue
-        gymnasium.register(id=env_id, entry_point=entry_point, max_episode_steps=max_episode_steps)
-        logger.debug("registered gymnasium id %s (%s, %d steps)", env_id, entry_point, max_episode_steps)
 
 
 register_envs()

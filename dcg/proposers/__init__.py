@@ -12,7 +12,7 @@ from dcg.proposers.checks import (
 )
 from dcg.proposers.directed import DirectedHERProposer, best_per_trajectory
 from dcg.proposers.directed_goalgan import DirectedGoalGANProposer
-from dcg.proposers.env_goals import EnvGoalProposer
+from dcg.proposers.env_goals import EnvGoalProposer, EnvOwnGoals
 from dcg.proposers.fixed import FixedGoalProposer
 from dcg.proposers.goal_buffer import GoalBuffer
 from dcg.proposers.goalgan import (
@@ -39,6 +39,7 @@ __all__ = [
     "DirectedGoalGANProposer",
     "DirectedHERProposer",
     "EnvGoalProposer",
+    "EnvOwnGoals",
     "FixedGoalProposer",
     "GoalBuffer",
     "GoalGANProposer",

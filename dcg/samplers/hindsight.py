@@ -110,7 +110,10 @@ class HindsightSampler(Sampler):
 
     The sampler expects a buffer with a 1-D storage of single transitions (flatten collector batches with
     ``data.reshape(-1)``) and the default round-robin writer, and it must be paired with
-    :class:`dcg.transforms.HindsightRelabel` as the buffer's first transform, which applies the goals.
+    :class:`dcg.transforms.HindsightRelabel` as the buffer's first transform, which applies the goals. Store the
+    data without entries computed from the goal (a ``CatTensors`` of observation and goal run in the env): they would
+    keep the pre-relabel goal. Compute them in the buffer's transform, after the relabel, as the example below does;
+    ``HindsightRelabel`` refuses, at the first sample, stored data holding such an entry.
 
     Keyword Args:
         strategy (HindsightStrategy or str): ``"future"`` (default), ``"final"``, ``"episode"`` or ``"random"``.
@@ -398,7 +401,7 @@ class HindsightSampler(Sampler):
         torch.save(self.state_dict(), path / "hindsight_sampler.pt")
 
     def loads(self, path: str | Path) -> None:
-        self.load_state_dict(torch.load(Path(path) / "hindsight_sampler.pt", weights_only=False))
+        self.load_state_dict(torch.load(Path(path) / "hindsight_sampler.pt", weights_only=True))  # tensors, no code
 
     def __getstate__(self) -> dict[str, Any]:
         state = super().__getstate__()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable, Sequence
 
 import torch
@@ -12,6 +13,11 @@ from dcg.reward import GoalReward
 from dcg.samplers.hindsight import HindsightSampler, _as_key
 
 __all__ = ["HindsightRelabel"]
+
+logger = logging.getLogger(__name__)
+
+_MISMATCH_TOLERANCE = 0.01
+"""The fraction of sampled rows whose stored reward may differ from ``reward_fn``'s (float32 goals at the threshold)."""
 
 
 class HindsightRelabel(Transform):
@@ -30,6 +36,19 @@ class HindsightRelabel(Transform):
     ``terminate_on_success=True``, ``terminated`` becomes the recomputed success and ``done`` becomes
     ``terminated | truncated``, for envs that end an episode when its goal is reached.
 
+    Checks of the stored data, at the first sample (``check_data=True``, default), each a ``ValueError`` that says
+    what to do:
+
+    * no stored entry may be *derived from the goal*: a ``[B, d]`` entry other than the goal entries that holds the
+      stored goal in some of its columns (a ``CatTensors(["observation", "desired_goal"], "obs_goal")`` in the env,
+      whose output the collector stored). Relabelling rewrites the goal entries only, so such an entry would keep
+      the pre-relabel goal and the networks reading it would train on wrong targets, silently. Store the data
+      without it and compute it in the buffer's transform, after this one (see
+      :class:`~dcg.samplers.HindsightSampler`'s example), or name it in ``goal_keys`` if it *is* a goal;
+    * ``reward_fn`` must give the stored rewards (for all but 1 % of the rows, the float32 goals at the threshold):
+      otherwise relabelled rows would get ``reward_fn``'s rewards and the others the env's, two conventions mixed
+      (say ``GoalReward``'s ``0`` / ``-1`` on a PointMaze, whose reward is ``1`` / ``0``).
+
     Args:
         sampler (HindsightSampler): the buffer's sampler.
         reward_fn (GoalReward or callable): the goal reward; a callable maps ``(achieved, desired)`` to a reward of
@@ -45,9 +64,38 @@ class HindsightRelabel(Transform):
         relabelled_key (NestedKey): the mark written. Default ``"relabelled"``.
         terminate_on_success (bool): see above. Default ``False``.
         done_key, terminated_key, truncated_key (NestedKey): used when ``terminate_on_success``.
+        check_data (bool): check the stored data at the first sample (see above). Default ``True``.
 
     Examples:
-        See :class:`dcg.samplers.HindsightSampler`.
+        The full pipeline is in :class:`dcg.samplers.HindsightSampler`'s example. A goal-derived entry stored with
+        the data is caught at the first sample:
+
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+        >>> from dcg.reward import GoalReward
+        >>> from dcg.samplers import HindsightSampler
+        >>> from dcg.transforms import HindsightRelabel
+        >>> sampler = HindsightSampler(k=4)
+        >>> buffer = TensorDictReplayBuffer(
+        ...     storage=LazyTensorStorage(100), sampler=sampler, transform=HindsightRelabel(sampler, GoalReward(0.02)),
+        ...     batch_size=8,
+        ... )
+        >>> T, goal = 10, torch.rand(10, 2)
+        >>> pos = torch.linspace(0, 1, T + 1)[:, None].expand(T + 1, 2)
+        >>> episode = TensorDict(
+        ...     {
+        ...         "observation": pos[:-1], "desired_goal": goal, "obs_goal": torch.cat([pos[:-1], goal], -1),
+        ...         "next": {"achieved_goal": pos[1:], "reward": -torch.ones(T, 1),
+        ...                  "done": torch.arange(T)[:, None] == T - 1},
+        ...     },
+        ...     batch_size=[T],
+        ... )
+        >>> _ = buffer.extend(episode)
+        >>> buffer.sample()  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+            ...
+        ValueError: HindsightRelabel: the stored entry 'obs_goal' holds the goal 'desired_goal' in its columns 2:4...
     """
 
     def __init__(
@@ -64,6 +112,7 @@ class HindsightRelabel(Transform):
         done_key: NestedKey = ("next", "done"),
         terminated_key: NestedKey = ("next", "terminated"),
         truncated_key: NestedKey = ("next", "truncated"),
+        check_data: bool = True,
     ) -> None:
         if not isinstance(sampler, HindsightSampler):
             raise TypeError(f"sampler must be a dcg HindsightSampler, got {type(sampler).__name__}.")
@@ -86,12 +135,76 @@ class HindsightRelabel(Transform):
         self.done_key = _as_key(done_key)
         self.terminated_key = _as_key(terminated_key)
         self.truncated_key = _as_key(truncated_key)
+        self.check_data = bool(check_data)
+        self._checked = False
 
     def _success(self, achieved: torch.Tensor, goal: torch.Tensor, reward: torch.Tensor) -> torch.Tensor:
         success_fn = getattr(self.reward_fn, "success", None)
         if success_fn is not None:
             return success_fn(achieved, goal)
         return reward == 0
+
+    # -- checks of the stored data (first sample) ---------------------------------------------------------------
+    def _goal_derived_entries(self, tensordict: TensorDictBase, goal_entries: list) -> list[tuple]:
+        """``(entry, goal entry, first column)`` for each stored ``[B, d]`` entry that holds a stored goal."""
+        known = {*self.goal_keys, self.sampler.achieved_goal_key, self.reward_key, self.success_key}
+        known |= {self.relabelled_key, self.done_key, self.terminated_key, self.truncated_key}
+        if self.achieved_goal_key is not None:
+            known.add(self.achieved_goal_key)
+        found = []
+        batch = tensordict.batch_size[0]
+        for key, value in tensordict.items(include_nested=True, leaves_only=True):
+            key = _as_key(key)
+            if key in known or not isinstance(value, torch.Tensor) or not value.is_floating_point():
+                continue
+            if value.ndim != 2 or value.shape[0] != batch:
+                continue
+            for goal_key, goal in goal_entries:
+                width = goal.shape[-1]
+                if goal.ndim != 2 or value.shape[-1] < width or len(torch.unique(goal, dim=0)) < 2:
+                    continue  # a constant goal cannot be told from a constant column
+                windows = value.unfold(-1, width, 1)  # [B, columns - width + 1, width]
+                same = (windows == goal.to(value.dtype)[:, None, :]).all(-1).all(0)
+                if same.any():
+                    found.append((key, goal_key, int(same.nonzero()[0, 0])))
+                    break
+        return found
+
+    def _check_stored(self, tensordict: TensorDictBase, goal_entries: list) -> None:
+        derived = self._goal_derived_entries(tensordict, goal_entries)
+        if derived:
+            key, goal_key, start = derived[0]
+            width = tensordict.get(goal_key).shape[-1]
+            others = f" (and {[d[0] for d in derived[1:]]})" if len(derived) > 1 else ""
+            raise ValueError(
+                f"HindsightRelabel: the stored entry {key!r} holds the goal {goal_key!r} in its columns "
+                f"{start}:{start + width}{others}. Relabelling rewrites the goal entries {self.goal_keys} only, so "
+                "this entry would keep the pre-relabel goal and whatever reads it (the critic) would train on wrong "
+                "targets. Store the data without it (buffer.extend(data.exclude(...))) and compute it in the buffer's "
+                "transform after HindsightRelabel (Compose(HindsightRelabel(...), CatTensors(...)): see "
+                "dcg.samplers.HindsightSampler's example), or add it to goal_keys if it is a goal itself. "
+                "check_data=False skips this check."
+            )
+        achieved_key = self.achieved_goal_key or self.sampler.achieved_goal_key
+        stored, achieved = tensordict.get(self.reward_key, None), tensordict.get(achieved_key, None)
+        if stored is None or achieved is None:
+            return  # forward says what is missing
+        goal_key, goal = goal_entries[-1]  # ("next", "desired_goal") by default: the goal the step was rewarded for
+        with torch.no_grad():
+            recomputed = self.reward_fn(achieved, goal)
+        recomputed = recomputed.reshape(stored.shape).to(stored.dtype)
+        differ = int((recomputed != stored).sum())
+        if differ > _MISMATCH_TOLERANCE * stored.numel():
+            values = lambda x: sorted({float(v) for v in x.reshape(-1).tolist()})  # noqa: E731
+            raise ValueError(
+                f"HindsightRelabel: reward_fn does not give the stored rewards ({differ} of {stored.numel()} sampled "
+                f"rows differ): the stored {self.reward_key!r} takes the values {values(stored)[:6]}, reward_fn"
+                f"({achieved_key!r}, {goal_key!r}) gives {values(recomputed)[:6]}. Relabelled rows would get "
+                "reward_fn's rewards and the others the stored ones: two reward conventions mixed. Pass the env's own "
+                "reward (dcg.reward.GoalEnvReward(env) for a gymnasium GoalEnv, the env's reward_fn for dcg's grids), "
+                "or check_data=False if the stored rewards are meant to differ (e.g. shaped rewards)."
+            )
+        logger.debug("HindsightRelabel: stored data checked (no goal-derived entry, rewards agree)")
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         # Runs for every sampled batch: each entry is read once and updated in place with one torch.where (the
@@ -128,6 +241,10 @@ class HindsightRelabel(Transform):
                     f"from {self.sampler.achieved_goal_key!r} have shape {tuple(goals.shape)}: achieved and desired "
                     "goals must have the same shape."
                 )
+        if self.check_data and not self._checked:
+            self._check_stored(tensordict, olds)
+            self._checked = True
+        for key, old in olds:
             merge(key, old, goals)
         achieved_key = self.achieved_goal_key or self.sampler.achieved_goal_key
         old_reward = tensordict.get(self.reward_key, None)

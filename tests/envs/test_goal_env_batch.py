@@ -332,3 +332,104 @@ def test_collector() -> None:
     _check_grid_goals(data[:, 10:], GOALS[[4, 5, 0, 1]])
     assert data["next", "truncated"].squeeze(-1).nonzero()[:, 1].unique().tolist() == [9]
     assert torch.equal(env.base_env.sim_goals(), GOALS[[4, 5, 0, 1]])
+
+
+# -- every GoalEnv family: goals set through `goal` after the env's first reset, success the env's own -----------------
+class _TinyGoalEnv(gymnasium.Env):
+    """A 1-D GoalEnv that moves to its action: reward ``rewards[reached]``; ``info`` as ``info_key`` says.
+
+    ``goal_attribute=False``: the goal lives under another name (an env dcg cannot tell a goal); ``lie=True``: the
+    reported success is the opposite of the reward's.
+    """
+
+    def __init__(self, rewards=(0.0, 1.0), info_key="is_success", goal_attribute=True, lie=False):
+        box = gymnasium.spaces.Box(-10.0, 10.0, shape=(1,), dtype=np.float32)
+        self.observation_space = gymnasium.spaces.Dict(observation=box, achieved_goal=box, desired_goal=box)
+        self.action_space = box
+        self.rewards, self.info_key, self.goal_attribute, self.lie = rewards, info_key, goal_attribute, lie
+        self._target = np.zeros(1, dtype=np.float32)
+        self._x = np.zeros(1, dtype=np.float32)
+
+    @property
+    def _goal(self):
+        return self.goal if self.goal_attribute else self._target
+
+    def _obs(self):
+        return {"observation": self._x.copy(), "achieved_goal": self._x.copy(), "desired_goal": self._goal.copy()}
+
+    def compute_reward(self, achieved_goal, desired_goal, info):
+        reached = np.abs(np.asarray(achieved_goal) - np.asarray(desired_goal))[..., 0] < 0.5
+        return np.where(reached, self.rewards[1], self.rewards[0])
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        goal = self.np_random.uniform(-5, 5, size=1).astype(np.float32)
+        if self.goal_attribute:
+            self.goal = goal
+        self._target, self._x = goal, np.zeros(1, dtype=np.float32)
+        return self._obs(), {}
+
+    def step(self, action):
+        self._x = np.asarray(action, dtype=np.float32).reshape(1)
+        reward = float(self.compute_reward(self._x, self._goal, {}))
+        info = {}
+        if self.info_key is not None:
+            info[self.info_key] = float((reward == self.rewards[1]) != self.lie)
+        return self._obs(), reward, False, False, info
+
+
+def _step_to(env, td, position: float):
+    td["action"] = torch.full((env.num_envs, 1), position)
+    return env.step(td)["next"]
+
+
+@pytest.mark.parametrize("info_key", ["is_success", "success", None])
+def test_success_is_the_envs_own_whatever_its_reward_convention(info_key) -> None:
+    """A 1 / 0 reward: success from info["is_success"], info["success"] (the Maze envs) or the reward itself."""
+    env = GoalEnvBatch(partial(_TinyGoalEnv, info_key=info_key), 2, max_episode_steps=10, seed=0)
+    td = env.reset()
+    td["desired_goal"] = torch.tensor([[1.0], [3.0]])  # injected through the sims' `goal`
+    out = _step_to(env, td, 1.0)
+    assert out["reward"].view(-1).tolist() == [1.0, 0.0] and out["success"].view(-1).tolist() == [True, False]
+    assert env.sim_goals().view(-1).tolist() == [1.0, 3.0]
+
+
+def test_env_without_goal_attribute_runs_on_its_own_goals_only() -> None:
+    env = GoalEnvBatch(partial(_TinyGoalEnv, goal_attribute=False), 2, max_episode_steps=5, seed=0)
+    rollout = env.rollout(5)  # no goal transform: nothing to set
+    assert (rollout["next", "desired_goal"] == rollout["desired_goal"][:, :1]).all()
+    td = env.reset()
+    td["desired_goal"] = torch.zeros(2, 1)
+    with pytest.raises(TypeError, match="no `goal` attribute.*goals=env"):
+        _step_to(env, td, 0.0)
+
+
+def test_a_success_that_contradicts_the_reward_is_an_error() -> None:
+    env = GoalEnvBatch(partial(_TinyGoalEnv, lie=True), 1, max_episode_steps=5, seed=0)
+    with pytest.raises(RuntimeError, match="success and reward disagree"):
+        env.rollout(2)
+
+
+def test_point_maze_goals_success_and_reward() -> None:
+    """PointMaze: its goal is drawn at reset (no `goal` before); reward 1 at the goal; success is info["success"]."""
+    pytest.importorskip("gymnasium_robotics")
+    env = GoalEnvBatch("PointMaze_UMaze-v3", 3, seed=0)
+    check_env_specs(env)
+    assert env.horizon == 300
+    td = env.reset()
+    own = td["desired_goal"].clone()
+    td["desired_goal"] = td["achieved_goal"].clone()
+    td["desired_goal"][2] += 2.0
+    td["action"] = torch.zeros(3, 2)
+    out = env.step(td)["next"]
+    assert out["reward"].view(-1).tolist() == [1.0, 1.0, 0.0] and out["success"].view(-1).tolist() == [
+        True,
+        True,
+        False,
+    ]
+    assert torch.allclose(env.sim_goals(), td["desired_goal"]) and not torch.allclose(env.sim_goals(), own)
+    sim = env.unwrapped_sims[2]  # the goal's marker moved with it
+    assert np.allclose(sim.point_env.model.site_pos[sim.target_site_id][:2], td["desired_goal"][2].numpy())
+    rollout = GoalEnvBatch("PointMaze_UMaze-v3", 2, seed=0).rollout(300)  # its own goals: never overridden
+    assert (rollout["next", "desired_goal"] == rollout["desired_goal"][:, :1]).all()
+    assert bool(rollout["next", "truncated"][:, -1].all())

@@ -4,7 +4,9 @@ import pytest
 import torch
 
 import dcg  # noqa: F401  (registers the ids)
+from dcg.envs.layout import CROSSGRID
 from dcg.proposers import EnvGoalProposer
+from dcg.proposers.env_goals import EnvOwnGoals
 
 pytest.importorskip("gymnasium_robotics")
 
@@ -43,7 +45,30 @@ def test_state_dict_resumes_and_bad_input():
     assert torch.equal(proposer.propose(4), first)
     with pytest.raises(TypeError, match="gymnasium id or a factory"):
         EnvGoalProposer(42)
-    with pytest.raises(TypeError, match="_sample_goal"):
-        EnvGoalProposer("dcg/CrossGrid-v0")
+    with pytest.raises(TypeError, match="not a GoalEnv"):
+        EnvGoalProposer("CartPole-v1")
     with pytest.raises(ValueError, match="goal_distribution"):
         EnvGoalProposer("dcg/HandBlockRotateX-v0", env_kwargs={"goal_distribution": "nope"})
+
+
+@pytest.mark.parametrize("env_id", ["dcg/CrossGrid-v0", "PointMaze_UMaze-v3"])
+def test_envs_without_sample_goal_draw_goals_by_resets(env_id):
+    """No private _sample_goal: the goals are the desired goals of seeded resets, and follow the proposer's state."""
+    a, b = EnvGoalProposer(env_id, seed=0), EnvGoalProposer(env_id, seed=0)
+    assert not a.samples_goals
+    state = a.state_dict()
+    goals = a.propose(8)
+    assert goals.shape == (8, 2) and torch.equal(goals, b.propose(8)) and len(torch.unique(goals, dim=0)) == 8
+    a.load_state_dict(state)
+    assert torch.equal(a.propose(8), goals)
+    if env_id == "dcg/CrossGrid-v0":
+        assert bool(CROSSGRID.is_feasible(goals).all())
+    else:  # the U-maze's free cells are centred at -1, 0 or 1 in x and y, and goals get +-0.25 of noise
+        assert bool((goals.abs() <= 1.25 + 1e-6).all())
+
+
+def test_own_goals_proposes_nothing():
+    own = EnvOwnGoals(2, seed=0)
+    assert own.propose(0).shape == (0, 2)
+    with pytest.raises(RuntimeError, match="without a ResetGoal"):
+        own.propose(1)

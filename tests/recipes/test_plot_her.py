@@ -37,7 +37,8 @@ def test_hand_runs_give_a_table_and_a_curriculum_plot(tmp_path, capsys):
     load("plot_her").main([f"root={tmp_path}", f"env={ENV}", f"out={tmp_path / 'docs'}", "last=2"])
     printed = capsys.readouterr().out
     assert "target coverage, mean of the last 2 evaluations" in printed
-    assert "| l2 | 2 |" in printed and "| 0.35 ± 0.00 | n/a |" in printed  # (0.3 + 0.4) / 2 for both seeds
+    assert "| l2 | 2 |" in printed and "| 0.35; 0.35 | n/a |" in printed  # (0.3 + 0.4) / 2, each of 2 seeds
+    assert not any("±" in line for line in printed.splitlines() if line.startswith("|"))  # 2 seeds: no CI
     assert (tmp_path / "docs" / "HandReachThumbsUp-v0_curriculum.png").stat().st_size > 10_000
     d = curriculum_distance(torch.load(tmp_path / f"{ENV}_l2_s0" / "initial_goals.pt"), targets)
     assert d[0] > 1.0 and d[-1] < 0.1 and bool((d[1:] < d[:-1]).all())
@@ -46,8 +47,20 @@ def test_hand_runs_give_a_table_and_a_curriculum_plot(tmp_path, capsys):
     assert table in printed
     rows = {line.split(" | ")[0].strip("| "): line.split(" | ") for line in table.splitlines()[2:4]}
     assert rows["targets"][2:4] == ["n/a", "n/a"] and rows["targets"][4].startswith("0.70")
-    first, tail = (float(rows["l2"][i].split(" ")[0]) for i in (2, 3))
     both = [curriculum_distance(torch.load(tmp_path / f"{ENV}_l2_s{s}" / "initial_goals.pt"), targets) for s in (0, 1)]
-    assert abs(first - sum(float(b[0]) for b in both) / 2) < 0.006
-    assert abs(tail - sum(float(b[-2:].mean()) for b in both) / 2) < 0.006
-    assert rows["l2"][4].startswith("0.70 ± 0.00")
+    first, tail = ([float(v) for v in rows["l2"][i].split("; ")] for i in (2, 3))
+    assert all(abs(f - float(b[0])) < 0.006 for f, b in zip(first, both, strict=True))
+    assert all(abs(t - float(b[-2:].mean())) < 0.006 for t, b in zip(tail, both, strict=True))
+    assert rows["l2"][4].startswith("0.70; 0.70")
+
+
+def test_few_seeds_draw_each_seed_and_many_a_band(tmp_path):
+    """The coverage plot: 2 seeds' curves each (no band), 5 seeds' mean and 95% band."""
+    from matplotlib.figure import Figure
+
+    from dcg.plotting import plot_curves
+
+    x = torch.arange(4.0)
+    ax = plot_curves({"two": (x, torch.rand(2, 4)), "five": (x, torch.rand(5, 4))}, Figure().subplots())
+    assert len(ax.lines) == 1 + 2 + 1 and len(ax.collections) == 1  # two: mean + 2 seeds; five: mean + band
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["two (n=2, each seed)", "five (n=5)"]

@@ -92,7 +92,9 @@ def test_in_a_hindsight_buffer_with_a_round_trip(tmp_path):
         return TensorDictReplayBuffer(
             storage=IndexSelectStorage(100),
             sampler=sampler,
-            transform=HindsightRelabel(sampler, GoalReward(0.1), goal_keys=["desired_goal"]),
+            transform=HindsightRelabel(
+                sampler, GoalReward(0.1), goal_keys=["desired_goal"], check_data=False
+            ),  # random rewards
             batch_size=32,
         )
 

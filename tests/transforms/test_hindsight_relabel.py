@@ -52,6 +52,7 @@ def episodes(n_traj: int, T: int, *, goal_dim: int = 2, truncate_last: bool = Tr
 
 def buffer(sampler=None, *, transform=None, capacity=1000, batch_size=512, **relabel_kwargs):
     sampler = sampler if sampler is not None else HindsightSampler(strategy="future", relabel_ratio=0.5)
+    relabel_kwargs.setdefault("check_data", False)  # the stored rewards are sentinels (7) that no reward gives
     if transform is None:
         transform = HindsightRelabel(sampler, REWARD, **relabel_kwargs)
     rb = TensorDictReplayBuffer(
@@ -106,7 +107,7 @@ def test_rewards_computed_once_per_block_of_batches_and_right_for_each():
     torch.manual_seed(1)
     sampler = HindsightSampler(strategy="future", relabel_ratio=0.5, batches_ahead=4)
     reward = CountingReward(0.02)
-    _, rb = buffer(sampler, transform=HindsightRelabel(sampler, reward), batch_size=64)
+    _, rb = buffer(sampler, transform=HindsightRelabel(sampler, reward, check_data=False), batch_size=64)
     rb.extend(episodes(10, 8))
     for _ in range(6):  # batches 0-3 from the first block, 4-5 from the second
         batch = rb.sample()
@@ -128,7 +129,9 @@ def test_stored_data_never_modified(storage, tmp_path):
     sampler = HindsightSampler(strategy="future", relabel_ratio=0.8)
     st = LazyTensorStorage(100) if storage == "tensor" else LazyMemmapStorage(100, scratch_dir=tmp_path)
     rb = TensorDictReplayBuffer(
-        storage=st, sampler=sampler, transform=HindsightRelabel(sampler, REWARD, terminate_on_success=True)
+        storage=st,
+        sampler=sampler,
+        transform=HindsightRelabel(sampler, REWARD, terminate_on_success=True, check_data=False),
     )
     rb.extend(episodes(10, 8))
     before = rb.storage._storage[: len(rb)].clone()
@@ -173,7 +176,7 @@ def test_cat_tensors_after_sees_the_new_goal():
     torch.manual_seed(3)
     sampler = HindsightSampler(strategy="episode", relabel_ratio=0.8)
     transform = Compose(
-        HindsightRelabel(sampler, REWARD),
+        HindsightRelabel(sampler, REWARD, check_data=False),
         CatTensors(["observation", "desired_goal"], "policy_input", del_keys=False, sort=False),
         CatTensors(
             [("next", "observation"), ("next", "desired_goal")], ("next", "policy_input"), del_keys=False, sort=False
@@ -270,7 +273,7 @@ def test_bad_reward_and_goal_keys():
 
 def test_without_the_sampler_sample():
     sampler = HindsightSampler()
-    transform = HindsightRelabel(sampler, REWARD)
+    transform = HindsightRelabel(sampler, REWARD, check_data=False)
     with pytest.raises(RuntimeError, match="found no hindsight goals"):
         transform(episodes(2, 4))
     # in a buffer whose sampler is not its HindsightSampler
@@ -323,3 +326,61 @@ def test_batched_sample_rejected():
     rb.extend(episodes(2, 4))
     with pytest.raises(ValueError, match=r"expects a \[batch\] sample"):
         HindsightRelabel(sampler, REWARD)(episodes(2, 4).reshape(2, 4))
+
+
+# -- checks of the stored data at the first sample ------------------------------------------------------------------
+def _grid_collection(env_transform=None, frames: int = 2 * 40):
+    """Two CrossGrid episodes of 40 steps from a collector, goals uniform, optionally with an env transform."""
+    from dcg.proposers import UniformGoalProposer
+    from dcg.transforms import ResetGoal
+
+    base = CrossGrid(batch_size=2, horizon=40, seed=0)
+    transforms = [ResetGoal(UniformGoalProposer(-1.0, 1.0, goal_dim=2, seed=0))]
+    transforms += [env_transform] if env_transform is not None else []
+    env = TransformedEnv(base, Compose(*transforms))
+    collector = Collector(env, None, frames_per_batch=frames, total_frames=frames)
+    data = next(iter(collector))
+    collector.shutdown()
+    return data.reshape(-1), base.reward_fn
+
+
+def _relabel_buffer(reward_fn, **kwargs):
+    sampler = HindsightSampler(strategy="future", k=4)
+    return TensorDictReplayBuffer(
+        storage=LazyTensorStorage(1000),
+        sampler=sampler,
+        transform=HindsightRelabel(sampler, reward_fn, **kwargs),
+        batch_size=64,
+    )
+
+
+def test_a_goal_derived_entry_stored_with_the_data_is_caught_at_the_first_sample():
+    """The pitfall: CatTensors(["observation", "desired_goal"], "obs_goal") in the env, and the batches stored."""
+    cat = CatTensors(["observation", "desired_goal"], "obs_goal", del_keys=False, sort=False)
+    data, reward_fn = _grid_collection(cat)
+    assert ("next", "obs_goal") in data.keys(True)
+    rb = _relabel_buffer(reward_fn)
+    rb.extend(data)
+    with pytest.raises(ValueError, match=r"stored entry .*obs_goal.* holds the goal .* columns 8:10.*exclude"):
+        rb.sample()
+    # the fix the message names: store without it (and compute it after the relabel); or opt out of the check
+    fixed = _relabel_buffer(reward_fn)
+    fixed.extend(data.exclude("obs_goal", ("next", "obs_goal")))
+    assert fixed.sample().shape == (64,)
+    unchecked = _relabel_buffer(reward_fn, check_data=False)
+    unchecked.extend(data)
+    assert unchecked.sample().shape == (64,)
+
+
+def test_a_reward_fn_of_another_convention_is_caught_at_the_first_sample():
+    """Stored rewards 1 / 0 (a PointMaze's convention) relabelled with GoalReward's 0 / -1: two conventions mixed."""
+    data, reward_fn = _grid_collection()
+    maze_like = data.clone()
+    maze_like["next", "reward"] = maze_like["next", "reward"] + 1.0  # 1 on success, 0 otherwise
+    rb = _relabel_buffer(reward_fn)
+    rb.extend(maze_like)
+    with pytest.raises(ValueError, match=r"reward_fn does not give the stored rewards.*\[0\.0.*\[-1\.0"):
+        rb.sample()
+    right = _relabel_buffer(reward_fn)  # the env's own reward, as stored: no error
+    right.extend(data)
+    assert right.sample()["next", "reward"].unique().tolist() in ([-1.0], [-1.0, 0.0])
