@@ -4,6 +4,12 @@
     python recipes/goalgan.py method=directed_goalgan env=mazegrid seed=2 iterations=30
     python recipes/goalgan.py resume=results/goalgan/crossgrid_goalgan_s0     # continue an interrupted run
 
+Every config entry is checked (``dcg.config.GOALGAN_SCHEMA``) before anything is written: a bad value stops the run
+with one line naming it, exit code 2. ``resume=<dir>`` goes on in ``<dir>`` (a moved or copied run folder too) from
+its newest checkpoint that can be read; ``keep_checkpoints`` of them are kept (default 2: ``checkpoint/`` and
+``checkpoint.iteration<n>/``), so a damaged newest one falls back on the one before (the log says which iteration
+it restarts from). Checkpoints are read as tensors and plain containers only, never code.
+
 Each iteration (Algorithm 2 / 3) the proposer holds a goal set of ``goals_per_iteration`` goals (GAN goals mixed
 70:30 with replayed mastered goals; Directed GoalGAN keeps the ``eps`` best-rated of more candidates). A stock
 TorchRL ``Collector`` over ``TransformedEnv(<env of goals_per_iteration envs>, ResetGoal(proposer))`` gives every goal
@@ -25,6 +31,7 @@ metrics, then ``main`` with the loop. The run folder (config, metrics rows, chec
 """
 
 import logging
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -32,7 +39,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import AddStateIndependentNormalScale, TensorDictModule, TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.envs import TransformedEnv
@@ -41,10 +48,9 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 from tqdm import tqdm
 
-from dcg.config import load_config
-from dcg.envs import LAYOUTS
+from dcg.config import GOALGAN_SCHEMA, load_config, run_main
 from dcg.evaluation import coverage
-from dcg.modules import RunningNormalizer, TargetDiscriminator, normalized_input
+from dcg.modules import FixedNormalScale, RunningNormalizer, TargetDiscriminator, normalized_input
 from dcg.proposers import (
     INTERMEDIATE,
     MASTERED,
@@ -84,12 +90,9 @@ METRICS = [
 
 
 def load_goalgan_config(argv: list[str]) -> dict:
-    cfg = load_config(argv, Path(__file__).parent / "configs" / "goalgan.yaml")
+    """recipes/configs/goalgan.yaml (or ``config=``) with the ``key=value`` overrides, every entry checked."""
+    cfg = load_config(argv, Path(__file__).parent / "configs" / "goalgan.yaml", GOALGAN_SCHEMA)
     if cfg["resume"] is None:
-        if cfg["method"] not in METHODS:
-            raise SystemExit(f"method must be one of {METHODS}, got {cfg['method']!r}")
-        if cfg["env"] not in LAYOUTS and cfg["method"] in ("goalgan", "directed_goalgan"):
-            raise SystemExit(f"method={cfg['method']} needs a grid env, one of {sorted(LAYOUTS)}; got {cfg['env']!r}")
         cfg["out"] = cfg["out"] or f"results/goalgan/{cfg['env']}_{cfg['method']}_s{cfg['seed']}"
     return cfg
 
@@ -122,6 +125,8 @@ def build_proposer(cfg: dict, task: Task) -> GoalProposer:
         gan_iterations=cfg["gan"]["iterations"],
         gan_batch_size=cfg["gan"]["batch_size"],
         min_episodes=cfg["trials"],
+        store=cfg["store"],
+        gan_options={"disc_slope": cfg["gan"]["disc_slope"]},
         seed=cfg["seed"],
     )
     if cfg["method"] == "directed_goalgan":
@@ -170,14 +175,16 @@ class Agent:
 
 
 def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
-    """A tanh-Gaussian policy and a value net (``hidden`` Tanh layers each), GAE, the clipped PPO loss, Adam."""
+    """A tanh-Gaussian policy (its scale learned or fixed: ``policy_scale``) and a value net (``hidden`` Tanh layers
+    each), GAE, the clipped PPO loss, Adam."""
     obs_dim, goal_dim, action_dim = task.obs_dim, task.goal_dim, task.action_dim
     obs_norm = RunningNormalizer(obs_dim, clip=cfg["clip_obs"])
     goal_norm = RunningNormalizer(goal_dim, clip=cfg["clip_obs"])
     hidden = cfg["hidden"]
+    learned = cfg["policy_scale"] == "learned"  # or a fixed std, as GoalGAN's reference policy (learn_std=False)
     policy_net = torch.nn.Sequential(
         MLP(in_features=obs_dim + goal_dim, out_features=action_dim, num_cells=hidden, activation_class=torch.nn.Tanh),
-        AddStateIndependentNormalScale(action_dim),
+        AddStateIndependentNormalScale(action_dim) if learned else FixedNormalScale(float(cfg["policy_scale"])),
     )
     actor = ProbabilisticActor(
         TensorDictSequential(
@@ -230,15 +237,28 @@ def save_checkpoint(
     run.save_checkpoint(state | counters, files={"goals.pt": goal_history})
 
 
-def pretrain_proposer(cfg: dict, task: Task, proposer: GoalProposer) -> None:
-    """GoalGAN's methods: the GAN (and discriminator) first learn from the states that the initial (random) policy
-    reaches from the start (Algorithm 2, line 1)."""
+def pretrain_proposer(cfg: dict, task: Task, proposer: GoalProposer, actor: ProbabilisticActor) -> None:
+    """GoalGAN's methods: the GAN (and discriminator) first learn from the states that the initial policy reaches
+    from the start (Algorithm 2, line 1): random actions (``pretrain_policy=random``), or the initial ``actor``
+    towards uniform box goals (``policy``, GoalGAN's reference code)."""
     if cfg["method"] not in ("goalgan", "directed_goalgan") or cfg["pretrain_rollouts"] <= 0:
         return
     with torch.no_grad():
-        random_env = task.make_base(cfg["pretrain_rollouts"], cfg["seed"])
-        states = random_env.rollout(cfg["pretrain_steps"])["next", "achieved_goal"].reshape(-1, task.goal_dim)
+        if cfg["pretrain_policy"] == "policy":
+            states = visited_states(cfg, task, actor, cfg["pretrain_rollouts"], cfg["pretrain_steps"])
+        else:
+            random_env = task.make_base(cfg["pretrain_rollouts"], cfg["seed"])
+            states = random_env.rollout(cfg["pretrain_steps"])["next", "achieved_goal"].reshape(-1, task.goal_dim)
     proposer.pretrain(states, iterations=cfg["gan"]["pretrain_iterations"])
+
+
+def visited_states(cfg: dict, task: Task, actor: ProbabilisticActor, n: int, steps: int) -> torch.Tensor:
+    """The achieved goals of ``n`` rollouts of ``steps`` steps of the (stochastic) ``actor`` towards uniform box
+    goals: what the policy reaches, as GoalGAN's reference code gathers it (``add_on_policy``, pretraining)."""
+    env = make_env(cfg, task, n, task.uniform_proposer("uniform_box", cfg["seed"]))
+    with torch.no_grad():
+        rollout = env.rollout(steps, actor, break_when_any_done=False)
+    return rollout["next", "achieved_goal"].reshape(-1, task.goal_dim)
 
 
 def make_collector(
@@ -283,6 +303,15 @@ def evaluate(eval_env: TransformedEnv, actor: ProbabilisticActor, task: Task) ->
     return {f"coverage_{name}": p.float().mean().item() for name, p in zip(task.eval_goals, parts, strict=True)}
 
 
+def policy_scale(actor: ProbabilisticActor, task: Task) -> torch.Tensor:
+    """The policy's pre-tanh standard deviation per action dimension (state independent, learned or fixed)."""
+    probe = TensorDict(
+        observation=torch.zeros(1, task.obs_dim), desired_goal=torch.zeros(1, task.goal_dim), batch_size=[1]
+    )
+    with torch.no_grad():
+        return actor.module[0](probe)["scale"][0].clone()
+
+
 def curriculum_metrics(iteration_data: TensorDictBase, proposer: GoalProposer, labels: torch.Tensor) -> dict:
     """The metrics of an iteration's episodes and of what the proposer learnt from them (empty for uniform goals)."""
     counts = labels.bincount(minlength=3).float() / max(len(labels), 1)
@@ -301,7 +330,7 @@ def curriculum_metrics(iteration_data: TensorDictBase, proposer: GoalProposer, l
 
 def main(argv: list[str]) -> dict:
     cfg = load_goalgan_config(argv)
-    run = RunFolder.start(cfg, METRICS, step="iteration")  # config.yaml, or the checkpoint to resume; seeds torch
+    run = RunFolder.start(cfg, METRICS, step="iteration", length="iterations")  # config.yaml or checkpoint; seeds
 
     task = build_task(cfg)
     proposer = build_proposer(cfg, task)
@@ -317,7 +346,7 @@ def main(argv: list[str]) -> dict:
         traj_offset = run.state["next_traj_id"]  # a new collector counts trajectory ids from 0 again
         goal_history = [g for g in run.load("goals.pt") if g["iteration"] <= run.done]
     else:
-        pretrain_proposer(cfg, task, proposer)
+        pretrain_proposer(cfg, task, proposer, agent.actor)
 
     # -- training loop: `trials` collector batches per iteration, then the curriculum learns ----------------------
     collector = make_collector(cfg, task, env, agent.actor, iterations=cfg["iterations"] - run.done)
@@ -346,8 +375,19 @@ def main(argv: list[str]) -> dict:
         proposer.observe(iteration_data)
         iteration += 1
         labels = getattr(proposer, "last_labels", torch.empty(0, dtype=torch.long))  # uniform goals have none
+        if len(labels) and cfg["on_policy_states"] > 0:  # the reference's add_on_policy
+            episodes = math.ceil(cfg["on_policy_states"] / task.horizon)
+            proposer.add_visited(visited_states(cfg, task, agent.actor, episodes, task.horizon))
         if len(labels):
-            goal_history.append({"iteration": iteration, "goals": proposer.last_goals, "labels": labels})
+            goal_history.append(
+                {
+                    "iteration": iteration,
+                    "goals": proposer.last_goals,
+                    "labels": labels,
+                    "rates": proposer.last_rates,
+                    "policy_scale": policy_scale(agent.actor, task),
+                }
+            )
         times["gan"] += time.perf_counter() - tick
         tick = time.perf_counter()
         wall = time.perf_counter() - t0
@@ -373,9 +413,10 @@ def main(argv: list[str]) -> dict:
         tick = time.perf_counter()
     collector.shutdown()
     bar.close()
+    run.close()  # ends the wandb run, if any
     return metrics
 
 
 if __name__ == "__main__":
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
-    main(sys.argv[1:])
+    run_main(main, sys.argv[1:])  # a bad argument or checkpoint: one line on stderr, exit code 2

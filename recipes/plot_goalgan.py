@@ -7,7 +7,9 @@ writes to ``out``: ``<env>_goalgan_coverage.png`` (whole-space and target covera
 confidence interval over seeds), ``<env>_goalgan_table.md`` (iterations and env steps to 50% and 90% target coverage)
 and, for the lowest seed of each curriculum, ``<env>_<method>_goals.png``: the goals trained on at ``panels``
 iterations, coloured by label (too hard red, intermediate blue, mastered green). Every run folder also gets its own
-``goal_development.png``. Prints the table.
+``goal_development.png`` and ``curriculum.png``: per iteration, the share of goals of intermediate difficulty (GOID),
+a histogram of the goals' success rates (10 bins) and the policy's standard deviation, read from the run's
+``goals.pt`` (iterations logged without rates or scale are left out of those panels). Prints the table.
 """
 
 import sys
@@ -17,6 +19,7 @@ import torch
 from matplotlib.figure import Figure
 
 from dcg.plotting import plot_curves, plot_goal_snapshots
+from dcg.proposers import INTERMEDIATE
 from dcg.runs import complete_runs, coverage_table, curves, load_runs
 
 ORDER = ("goalgan", "directed_goalgan", "uniform_box", "uniform_feasible", "uniform", "targets")
@@ -33,6 +36,31 @@ def goal_development(env: str, history: list[dict], panels: int) -> Figure:
         labels=titles,
         goal_labels=[h["labels"] for h in history],
     )
+
+
+def curriculum_figure(history: list[dict]) -> Figure:
+    """GOID share, success-rate histogram (iterations x 10 bins) and policy scale of one run, per iteration."""
+    fig = Figure(figsize=(13, 3.5))
+    ax_goid, ax_hist, ax_scale = fig.subplots(1, 3)
+    iterations = [h["iteration"] for h in history]
+    ax_goid.plot(iterations, [float((h["labels"] == INTERMEDIATE).float().mean()) for h in history])
+    ax_goid.set(xlabel="iteration", ylabel="share of goals of intermediate difficulty", ylim=(0, 1))
+    rated = [h for h in history if "rates" in h]
+    if rated:
+        hist = torch.stack(
+            [torch.histc(h["rates"].float(), bins=10, min=0.0, max=1.0) / len(h["rates"]) for h in rated]
+        )
+        image = ax_hist.imshow(
+            hist.T, origin="lower", aspect="auto", extent=(rated[0]["iteration"], rated[-1]["iteration"], 0, 1)
+        )
+        fig.colorbar(image, ax=ax_hist, label="share of goals")
+    ax_hist.set(xlabel="iteration", ylabel="success rate of a goal")
+    scaled = [h for h in history if "policy_scale" in h]
+    if scaled:
+        ax_scale.plot([h["iteration"] for h in scaled], torch.stack([h["policy_scale"] for h in scaled]).numpy())
+    ax_scale.set(xlabel="iteration", ylabel="policy std (pre-tanh), per action")
+    fig.tight_layout()
+    return fig
 
 
 def main(argv: list[str]) -> None:
@@ -60,9 +88,10 @@ def main(argv: list[str]) -> None:
     for method in ORDER[:2]:
         run_dirs = sorted(root.glob(f"{env}_{method}_s*/goals.pt"), key=lambda p: int(p.parent.name.rsplit("_s", 1)[1]))
         for i, path in enumerate(run_dirs):
-            history = torch.load(path)
+            history = torch.load(path, weights_only=True)
             if not history:
                 continue
+            curriculum_figure(history).savefig(path.parent / "curriculum.png", dpi=90)
             fig = goal_development(env, history, panels)
             fig.savefig(path.parent / "goal_development.png", dpi=90)
             if i == 0:

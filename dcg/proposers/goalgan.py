@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Mapping
 from typing import Any, Literal
 
 import torch
@@ -164,6 +165,8 @@ class GoalGANProposer(GoalProposer):
         goal_dim (int, optional): required when both bounds are scalars.
         gan (LSGAN, optional): the GAN, over the same box. Default: ``LSGAN(goal_dim, low=low, high=high)``
             initialised from ``seed`` (so a seed reproduces everything), on ``device``.
+        gan_options (dict, optional): keyword arguments of the :class:`~dcg.modules.LSGAN` built when ``gan`` is
+            not given, e.g. ``{"disc_slope": 0.1}`` (the reference code's discriminator).
         goals_per_iteration (int): the size of the goal set, ``>= 1``. Default ``150`` (thesis; published 300).
         new_fraction (float): the GAN's share of the goal set, in ``[0, 1]``. Default ``0.7`` (thesis; published
             200 : 100).
@@ -229,6 +232,7 @@ class GoalGANProposer(GoalProposer):
         *,
         goal_dim: int | None = None,
         gan: LSGAN | None = None,
+        gan_options: Mapping[str, Any] | None = None,
         goals_per_iteration: int = 150,
         new_fraction: float = 0.7,
         r_min: float = 0.1,
@@ -279,10 +283,12 @@ class GoalGANProposer(GoalProposer):
         self.traj_key = unravel_key(traj_key)
         self.done_key = unravel_key(done_key)
         self.mask_key = unravel_key(mask_key)
+        if gan is not None and gan_options:
+            raise ValueError("pass either gan or gan_options (the keyword arguments of the GAN built here), not both.")
         if gan is None:
             with torch.random.fork_rng(devices=[]):
                 torch.manual_seed(self.seed)
-                gan = LSGAN(goal_dim, low=low_t, high=high_t)
+                gan = LSGAN(goal_dim, low=low_t, high=high_t, **dict(gan_options or {}))
             gan.to(self.device)
         self.gan = gan
         self.buffer = GoalBuffer(goal_dim, min_distance=min_distance, capacity=buffer_capacity)

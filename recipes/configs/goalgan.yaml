@@ -15,15 +15,19 @@ r_min: 0.1              # success rate <= r_min: too hard; >= r_max: mastered; i
 r_max: 0.9
 noise_std: 0.1          # Gaussian noise on generated goals, in half-widths of the goal box (published 0.5 of 5)
 min_distance: 0.06      # goal buffer's minimum distance, in half-widths (published 0.3 of 5)
-gan: {iterations: 3000, batch_size: 32, pretrain_iterations: 3000}
-pretrain_rollouts: 100  # random-policy rollouts from the start whose states pretrain the GAN (and discriminator)
-pretrain_steps: 50      # steps of each
+gan: {iterations: 3000, batch_size: 32, pretrain_iterations: 3000, disc_slope: 0.2}   # reference: 300, 64, 300, 0.1
+pretrain_rollouts: 100  # rollouts from the start whose states pretrain the GAN (and discriminator)
+pretrain_steps: 50      # steps of each (the reference: about 10,000 states of horizon-length rollouts)
+pretrain_policy: random # random actions | policy: the initial policy towards uniform box goals (the reference)
+store: mastered         # what the goal buffer keeps: mastered (the thesis) | intermediate (the reference)
+on_policy_states: 0     # per iteration, states of the policy's rollouts to uniform box goals added to the buffer (reference 10000)
 eps: 0.75               # directed_goalgan: share of best-rated goals
 num_candidates: null    # directed_goalgan: goals generated to select from, default 2 * goals_per_iteration
 n_targets: 100          # training targets drawn from the target region
 discriminator: {hidden: [64, 64], lr: 0.001, steps: 100}   # steps: per fit, pretraining included
 
 # PPO (OpenAI baselines ppo2's MuJoCo defaults), a 2 x 64 policy and value net
+policy_scale: learned   # learned (state-independent) | a fixed std, e.g. 1.0 (the reference: learn_std=False)
 hidden: [64, 64]
 lr: 0.0003
 gamma: 0.99
@@ -43,6 +47,7 @@ n_eval_space: 100
 n_eval_target: 50
 eval_seed: 1234
 checkpoint_every: 3     # iterations
+keep_checkpoints: 2     # checkpoint/ and the one before: a resume falls back on it if the newest is damaged
 wandb: false
 wandb_mode: offline
 progress: true

@@ -72,7 +72,7 @@ def test_goalgan_resume_continues_exactly(tmp_path, method):
 
 def test_goalgan_rejects_bad_overrides(tmp_path):
     goalgan = load("goalgan")
-    with pytest.raises(SystemExit, match="method must be one of"):
+    with pytest.raises(SystemExit, match=r"method='nope': expected one of \('goalgan', 'directed_goalgan'"):
         goalgan.main(["method=nope", f"out={tmp_path}"])
     with pytest.raises(SystemExit, match="method=goalgan needs a grid env"):
         goalgan.main(["env=dcg/HandReachThumbsUp-v0", f"out={tmp_path}"])
@@ -80,10 +80,11 @@ def test_goalgan_rejects_bad_overrides(tmp_path):
         goalgan.main(["env=dcg/CrossGrid-v0", "method=targets", f"out={tmp_path}"])
     with pytest.raises(SystemExit, match="unknown config entry 'gan.nope'"):
         goalgan.main(["gan.nope=1", f"out={tmp_path}"])
-    with pytest.raises(ValueError, match="r_min must be < r_max"):
-        goalgan.main(["r_min=0.9", "r_max=0.1", f"out={tmp_path}"])
-    with pytest.raises(ValueError, match="eps must be"):
-        goalgan.main(["method=directed_goalgan", "eps=1.5", f"out={tmp_path}", *TINY])
+    with pytest.raises(SystemExit, match="r_min must be < r_max"):  # checked before anything is written
+        goalgan.main(["r_min=0.9", "r_max=0.1", f"out={tmp_path / 'run'}"])
+    with pytest.raises(SystemExit, match=r"eps=1.5: expected a number in \[0, 1\]"):
+        goalgan.main(["method=directed_goalgan", "eps=1.5", f"out={tmp_path / 'run'}", *TINY])
+    assert not (tmp_path / "run").exists()
 
 
 def test_goalgan_sweep_and_plot(tmp_path):
@@ -115,6 +116,7 @@ def test_goalgan_sweep_and_plot(tmp_path):
     assert (docs / "crossgrid_goalgan_coverage.png").stat().st_size > 10_000
     assert (docs / "crossgrid_goalgan_goals.png").stat().st_size > 10_000
     assert (root / "crossgrid_goalgan_s1" / "goal_development.png").exists()
+    assert (root / "crossgrid_goalgan_s1" / "curriculum.png").exists()
     assert not (docs / "crossgrid_uniform_goals.png").exists()  # uniform goals have no labels
     table = (docs / "crossgrid_goalgan_table.md").read_text()
     assert "| goalgan | 2 |" in table and "| uniform_box | 2 |" in table
@@ -134,3 +136,21 @@ def test_goalgan_recipe_ppo_on_targets_of_a_gymnasium_goal_env(tmp_path):
     assert [int(r["env_steps"]) for r in rows] == [12 * 150 * 2, 12 * 150 * 4]
     assert rows[0]["coverage_space"] == "" and 0.0 <= float(rows[-1]["coverage_target"]) <= 1.0
     assert torch.load(out / "goals.pt") == []  # no GoalGAN labels
+
+
+def test_goalgan_reference_options(tmp_path):
+    """GoalGAN's reference choices (docs/fidelity.md) as config entries: a fixed policy std, intermediate goals and
+    on-policy states in the buffer, pretraining on the initial policy's rollouts, the discriminator's slope."""
+    goalgan = load("goalgan")
+    reference = ["policy_scale=1.0", "store=intermediate", "pretrain_policy=policy", "gan.disc_slope=0.1"]
+    plain, on_policy = tmp_path / "plain", tmp_path / "on_policy"
+    common = ["method=goalgan", "env=mazegrid", "iterations=2", *TINY, *reference]
+    goalgan.main([*common, f"out={plain}"])
+    goalgan.main([*common, "on_policy_states=300", f"out={on_policy}"])
+    history = torch.load(on_policy / "goals.pt")
+    assert [h["iteration"] for h in history] == [1, 2]
+    assert all(torch.equal(h["policy_scale"], torch.ones(2)) for h in history)  # fixed, not learned
+    assert all(h["rates"].shape == h["labels"].shape for h in history)
+    buffer_plain = [int(r["goal_buffer"]) for r in metrics(plain)]
+    buffer_on_policy = [int(r["goal_buffer"]) for r in metrics(on_policy)]
+    assert all(b > a for a, b in zip(buffer_plain, buffer_on_policy, strict=True))  # visited states were stored
