@@ -502,6 +502,7 @@ HER_SCHEMA = Schema(
         "targets_file": File(optional=True),
         "horizon": Int(low=1, optional=True),
         "uniform_env_kwargs": Kwargs(optional=True),
+        "env_kwargs": Kwargs(optional=True),
         "goals": Choice(HER_GOALS),
         "seed": Int(low=0),
         "out": Folder(optional=True),

@@ -160,6 +160,7 @@ def make_task(
     n_eval_target: int = 50,
     eval_seed: int = 1234,
     uniform_env_kwargs: dict | None = None,
+    env_kwargs: dict | None = None,
     targets_from_env: bool = False,
 ) -> Task:
     """The :class:`Task` of ``env`` (see the module docstring).
@@ -178,6 +179,8 @@ def make_task(
         uniform_env_kwargs (dict, optional): gymnasium ids with an unbounded goal space: ``gymnasium.make`` keyword
             arguments of the env whose own goals are HER Uniform's (e.g. ``{"goal_distribution": "uniform"}`` for
             ``dcg/HandBlockRotateX-v0``, whose default goals are the targets' rotation).
+        env_kwargs (dict, optional): gymnasium ids: ``gymnasium.make`` keyword arguments of the training and evaluation
+            envs (e.g. ``{"n_substeps": 20}`` for ``dcg/HandBlockRotateX-v0``). Default ``None``: the id's own.
         targets_from_env (bool): gymnasium ids without ``targets_file``: draw the targets from the env's own goals
             (see the module docstring) instead of failing. Default ``False``.
 
@@ -206,6 +209,8 @@ def make_task(
         >>> maze.horizon, maze.obs_dim, maze.goal_dim, maze.eval_goals["target"].shape, maze.reward_range
         (300, 4, 2, torch.Size([3, 2]), (0.0, 1.0))
     """
+    if env in LAYOUTS and env_kwargs:
+        raise ValueError(f"env_kwargs is for gymnasium ids; {env} takes none, got {env_kwargs!r}")
     if env in LAYOUTS:
         layout = get_layout(env)
         probe = make_grid_env(layout)
@@ -233,7 +238,10 @@ def make_task(
             "the goals it draws itself (goals=env in recipes/her.py)"
         )
     ensure_registered(env)
-    gym_env = gymnasium.make(env)
+    if env_kwargs is not None and not isinstance(env_kwargs, dict):
+        raise TypeError(f"env_kwargs must be a dict of gymnasium.make keyword arguments or None, got {env_kwargs!r}")
+    env_kwargs = dict(env_kwargs or {})
+    gym_env = gymnasium.make(env, **env_kwargs)
     if targets_file:
         train, validation = _load_targets(targets_file)
     else:
@@ -256,11 +264,13 @@ def make_task(
 
     def make_gym(n: int, seed: int, workers: int = 1) -> EnvBase:
         if workers <= 1:
-            return GoalEnvBatch(env, n, max_episode_steps=horizon, seed=seed)
+            return GoalEnvBatch(env, n, env_kwargs=env_kwargs, max_episode_steps=horizon, seed=seed)
         if n % workers:
             raise ValueError(f"n_envs ({n}) must be a multiple of workers ({workers})")
         per = n // workers
-        parallel = ParallelEnv(workers, partial(GoalEnvBatch, env, per, max_episode_steps=horizon), num_threads=1)
+        parallel = ParallelEnv(
+            workers, partial(GoalEnvBatch, env, per, env_kwargs=env_kwargs, max_episode_steps=horizon), num_threads=1
+        )
         parallel.set_seed(seed)
         return parallel
 

@@ -110,6 +110,7 @@ def build_task(cfg: dict) -> Task:
             n_eval_target=cfg["n_eval_target"],
             eval_seed=cfg["eval_seed"],
             uniform_env_kwargs=cfg["uniform_env_kwargs"],
+            env_kwargs=cfg["env_kwargs"],
             targets_from_env=cfg["goals"] == "env",  # no targets_file: evaluated on goals the env draws itself
         )
     except ValueError as error:

@@ -36,3 +36,22 @@ def test_dense_rewards_are_refused():
     pytest.importorskip("gymnasium_robotics")
     with pytest.raises(ValueError, match="PointMaze_UMazeDense-v3.*not a sparse goal reward"):
         make_task("PointMaze_UMazeDense-v3", targets_from_env=True, n_targets=1, n_eval_target=1)
+
+
+def test_env_kwargs_reach_the_training_envs_and_grids_refuse_them():
+    pytest.importorskip("gymnasium_robotics")
+    task = make_task(
+        "dcg/HandBlockRotateX-v0", targets_from_env=True, n_targets=1, n_eval_target=1, env_kwargs={"n_substeps": 20}
+    )
+    base = task.make_base(2, 0)
+    assert [sim.dt for sim in base.unwrapped_sims] == pytest.approx([0.04, 0.04])  # 20 MuJoCo steps of 0.002 s
+    default = make_task("dcg/HandBlockRotateX-v0", targets_from_env=True, n_targets=1, n_eval_target=1)
+    assert default.make_base(1, 0).unwrapped_sims[0].dt == pytest.approx(0.01)
+    with pytest.raises(ValueError, match="FetchReach-v4.*not a sparse goal reward"):  # the kwargs reach the probe
+        make_task(
+            "FetchReach-v4", targets_from_env=True, n_targets=1, n_eval_target=1, env_kwargs={"reward_type": "dense"}
+        )
+    with pytest.raises(ValueError, match="env_kwargs is for gymnasium ids; crossgrid"):
+        make_task("crossgrid", env_kwargs={"max_speed": 0.1})
+    with pytest.raises(TypeError, match="env_kwargs must be a dict"):
+        make_task("FetchReach-v4", targets_from_env=True, env_kwargs=[("reward_type", "sparse")])

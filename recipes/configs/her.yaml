@@ -4,6 +4,7 @@
 env: crossgrid          # crossgrid | mazegrid | a gymnasium GoalEnv id (then give targets_file)
 targets_file: null      # gymnasium ids: torch file of a [m, goal_dim] tensor or {train: ..., validation: ...}
 horizon: null           # gymnasium ids: episode length, default the env spec's max_episode_steps
+env_kwargs: null        # gymnasium ids: gymnasium.make kwargs of the training and evaluation envs
 uniform_env_kwargs: null  # gymnasium ids with unbounded goals: gymnasium.make kwargs of the env whose goals HER Uniform uses
 goals: directed         # directed | directed_prio | targets | l2 | uniform_box | uniform_feasible | uniform (gym ids)
 seed: 0
