@@ -47,7 +47,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.data import TensorDictReplayBuffer
@@ -170,10 +170,15 @@ class Agent:
     explore: TensorDictSequential  # the actor, then exploration noise and random actions
 
 
+def discount(cfg: dict, task: Task) -> float:
+    """The critic's discount: ``gamma``, by default ``1 - 1 / horizon``."""
+    return cfg["gamma"] or 1 - 1 / task.horizon
+
+
 def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
     """Actor, critic, loss (clipped targets, action penalty), optimisers, soft target update and exploration."""
     obs_dim, goal_dim, action_dim = task.obs_dim, task.goal_dim, task.action_dim
-    gamma = cfg["gamma"] or 1 - 1 / task.horizon
+    gamma = discount(cfg, task)
     obs_norm = RunningNormalizer(obs_dim, clip=cfg["clip_obs"])
     goal_norm = RunningNormalizer(goal_dim, clip=cfg["clip_obs"])
     hidden = cfg["hidden"]
@@ -213,6 +218,33 @@ def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
         target_update=ForeachSoftUpdate(loss, eps=cfg["polyak"]),
         explore=TensorDictSequential(actor, HERExploration(noise_std=cfg["noise_std"], random_prob=cfg["random_prob"])),
     )
+
+
+def agent_functions(agent: Agent) -> dict[str, Any]:
+    """What a proposer may ask of the agent (``GoalProposer.attach_agent``), without gradients, normalisers included.
+
+    ``value_fn(observation [n, obs_dim], goal [n, goal_dim]) -> [n]``: the online critic's ``Q(s, pi(s, g), g)``
+    with the deterministic actor's action; ``policy_fn(observation, goal) -> [n, action_dim]``: that action.
+    """
+
+    def policy_fn(observation: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            td = TensorDict({"observation": observation, "desired_goal": goal}, batch_size=observation.shape[:-1])
+            return agent.actor(td)["action"]
+
+    def value_fn(observation: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            td = TensorDict({"observation": observation, "desired_goal": goal}, batch_size=observation.shape[:-1])
+            return agent.loss.value_network(agent.actor(td))["state_action_value"].squeeze(-1)
+
+    return {"value_fn": value_fn, "policy_fn": policy_fn}
+
+
+def attach_agent(proposer: GoalProposer, agent: Agent) -> None:
+    """Give the proposer the agent functions it declares it needs (``proposer.needs_agent``; none for most)."""
+    if proposer.needs_agent:
+        functions = agent_functions(agent)
+        proposer.attach_agent(**{name: functions[name] for name in proposer.needs_agent})
 
 
 def build_buffer(cfg: dict, task: Task) -> TensorDictReplayBuffer:
@@ -352,6 +384,7 @@ def main(argv: list[str]) -> dict:
     proposer, discriminator = build_proposer(cfg, task)
     env = make_env(cfg, task, cfg["n_envs"], proposer, cfg["workers"])
     agent = build_agent(cfg, task, env)
+    attach_agent(proposer, agent)  # MEGA, OMEGA, VDS: the critic or actor, to choose goals with
     buffer = build_buffer(cfg, task)
 
     # -- state: fresh, or restored from the checkpoint -----------------------------------------------------------

@@ -3,20 +3,38 @@
 A proposer is asked for goals by the reset-time transform :class:`dcg.transforms.ResetGoal` and learns from
 collected data through :meth:`GoalProposer.observe`. It is deliberately small so that uniform, target, L2-nearest,
 Directed HER and GoalGAN proposers all fit behind it.
+
+Two optional parts serve the curricula that look at the agent (MEGA, OMEGA, VDS):
+
+- **reset data**: a proposer that names entries in :attr:`GoalProposer.reset_keys` (e.g. ``("observation",)``) is
+  asked :meth:`GoalProposer.propose_at_reset` with the reset output rows of the envs being reset, so that it can
+  choose goals for their start states. A proposer without reset keys is asked ``propose(n)``, as before.
+- **agent functions**: a proposer that lists ``"value_fn"`` or ``"policy_fn"`` in :attr:`GoalProposer.needs_agent`
+  is given them with :meth:`GoalProposer.attach_agent` (``recipes/her.py`` builds them from its actor and critic);
+  using it without them raises a ``RuntimeError`` naming what is missing.
 """
 
 from __future__ import annotations
 
 import logging
 from abc import ABC, abstractmethod
-from typing import Any
+from collections.abc import Callable
+from typing import Any, ClassVar
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import NestedKey, TensorDictBase
 
 from dcg.proposers.checks import check_count
 
-__all__ = ["GoalProposer"]
+__all__ = ["AGENT_FUNCTIONS", "AgentFn", "GoalProposer"]
+
+AgentFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+"""An agent function of ``(observation [n, obs_dim], goal [n, goal_dim])``: a ``value_fn`` returns the critic's value
+``[n]`` of acting for ``goal`` from ``observation`` (``Q(s, pi(s, g), g)``), a ``policy_fn`` the actor's
+deterministic action ``[n, action_dim]``. Both are called without gradients and must not change the agent."""
+
+AGENT_FUNCTIONS = ("value_fn", "policy_fn")
+"""The agent functions :meth:`GoalProposer.attach_agent` takes."""
 
 logger = logging.getLogger(__name__)
 
@@ -38,6 +56,11 @@ class GoalProposer(ABC):
     :class:`torch.Generator` (``self.generator``), so a seed reproduces the same goals on every device and
     :meth:`state_dict` captures the RNG state for checkpointing. Results are moved to ``self.device``.
 
+    A proposer that chooses goals for the start states of the envs being reset names the entries it reads in
+    :attr:`reset_keys` and implements :meth:`_propose_at_reset`; one that needs the agent's critic or actor lists
+    them in :attr:`needs_agent` and reads them with :meth:`agent_fn`. Both are empty by default, and then
+    :meth:`propose_at_reset` is :meth:`propose` (the same goals, the same random numbers).
+
     Args:
         goal_dim (int): the size of a goal, ``>= 1``.
 
@@ -49,6 +72,8 @@ class GoalProposer(ABC):
         goal_dim (int): the size of a goal; :meth:`propose` returns ``[n, goal_dim]``.
         device (torch.device): where proposed goals live.
         generator (torch.Generator): the proposer's CPU random number generator.
+        needs_agent (tuple of str): the agent functions the proposer needs (``"value_fn"``, ``"policy_fn"``); a
+            class attribute, ``()`` by default.
 
     Examples:
         >>> import torch
@@ -58,7 +83,33 @@ class GoalProposer(ABC):
         ...         return torch.zeros(n, self.goal_dim)
         >>> Origin(2).propose(3).shape
         torch.Size([3, 2])
+
+        A proposer that starts each episode 0.1 above its start state, and one that asks the critic:
+
+        >>> from tensordict import TensorDict
+        >>> class Above(GoalProposer):
+        ...     reset_keys = ("achieved_goal",)
+        ...
+        ...     def _propose(self, n):
+        ...         raise RuntimeError("Above needs the reset data")
+        ...
+        ...     def _propose_at_reset(self, reset_data):
+        ...         return reset_data["achieved_goal"] + torch.tensor([0.0, 0.1])
+        >>> rows = TensorDict({"achieved_goal": torch.zeros(2, 2)}, batch_size=[2])
+        >>> Above(2).propose_at_reset(rows).tolist()
+        [[0.0, 0.10000000149011612], [0.0, 0.10000000149011612]]
+        >>> class Hardest(Origin):
+        ...     needs_agent = ("value_fn",)
+        >>> Hardest(2).agent_fn("value_fn")
+        Traceback (most recent call last):
+        ...
+        RuntimeError: Hardest needs the agent's value_fn: call attach_agent(value_fn=...) before its first reset.
+        >>> value = Hardest(2).attach_agent(value_fn=lambda s, g: -g.norm(dim=-1)).agent_fn("value_fn")
+        >>> value(torch.zeros(1, 8), torch.tensor([[3.0, 4.0]])).tolist()
+        [-5.0]
     """
+
+    needs_agent: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, goal_dim: int, *, seed: int | None = None, device: torch.device | str | None = None) -> None:
         if isinstance(goal_dim, bool) or not isinstance(goal_dim, int) or goal_dim < 1:
@@ -68,6 +119,7 @@ class GoalProposer(ABC):
         self.generator = torch.Generator()
         self.seed = _initial_seed(seed)
         self.generator.manual_seed(self.seed)
+        self._agent: dict[str, AgentFn] = {}
 
     # -- proposing ----------------------------------------------------------------------------------------------
     def propose(self, n: int) -> torch.Tensor:
@@ -90,6 +142,99 @@ class GoalProposer(ABC):
     @abstractmethod
     def _propose(self, n: int) -> torch.Tensor:
         """Return ``n >= 1`` goals as a ``[n, goal_dim]`` tensor (any device; :meth:`propose` moves it)."""
+
+    @property
+    def reset_keys(self) -> tuple[NestedKey, ...]:
+        """The entries of the reset data that :meth:`propose_at_reset` reads; ``()`` (the default): none."""
+        return ()
+
+    def propose_at_reset(self, reset_data: TensorDictBase) -> torch.Tensor:
+        """Goals for the envs being reset, one per row of ``reset_data``: ``[k, goal_dim]`` on ``self.device``.
+
+        :class:`dcg.transforms.ResetGoal` calls it at every (partial) reset with the reset output of the envs being
+        reset, flattened to ``[k]`` rows and holding (at least) the :attr:`reset_keys` entries: their start state.
+        Without reset keys this is ``propose(k)``: the same goals from the same random numbers.
+
+        Args:
+            reset_data (TensorDictBase): ``[k]`` rows, one per env being reset (``k >= 0``).
+
+        Raises:
+            TypeError: if ``reset_data`` is not a 1-D TensorDict.
+            KeyError: naming the proposer, if a reset key is missing.
+        """
+        if not isinstance(reset_data, TensorDictBase) or reset_data.batch_dims != 1:
+            got = f"batch_size {list(reset_data.batch_size)}" if isinstance(reset_data, TensorDictBase) else None
+            raise TypeError(
+                f"{type(self).__name__}.propose_at_reset: reset_data must be a TensorDict of [k] rows, got "
+                f"{got or type(reset_data).__name__}."
+            )
+        n = reset_data.batch_size[0]
+        keys = self.reset_keys
+        if not keys:
+            return self.propose(n)
+        present = reset_data.keys(True, True)
+        missing = [key for key in keys if key not in present]
+        if missing:
+            raise KeyError(
+                f"{type(self).__name__} reads {missing} at reset, but the reset data has only "
+                f"{sorted(map(str, present))}."
+            )
+        if n == 0:
+            return torch.empty(0, self.goal_dim, device=self.device)
+        goals = self._propose_at_reset(reset_data)
+        if not isinstance(goals, torch.Tensor) or tuple(goals.shape) != (n, self.goal_dim):
+            got = tuple(goals.shape) if isinstance(goals, torch.Tensor) else type(goals).__name__
+            raise RuntimeError(
+                f"{self!r}._propose_at_reset(<{n} rows>) must return a tensor of shape ({n}, {self.goal_dim}), "
+                f"got {got}."
+            )
+        return goals.to(self.device)
+
+    def _propose_at_reset(self, reset_data: TensorDictBase) -> torch.Tensor:
+        """Return a ``[k, goal_dim]`` goal per row of ``reset_data`` (``k >= 1``, the reset keys present).
+
+        Implemented by proposers with :attr:`reset_keys`; the default ignores the rows (``_propose(k)``).
+        """
+        return self._propose(reset_data.batch_size[0])
+
+    # -- the agent ------------------------------------------------------------------------------------------------
+    def attach_agent(self, *, value_fn: AgentFn | None = None, policy_fn: AgentFn | None = None) -> GoalProposer:
+        """Give the proposer the agent's value function and / or policy (see :data:`AgentFn`); returns ``self``.
+
+        A function passed replaces the one attached before; ``None`` leaves it as it is. The functions are not part
+        of :meth:`state_dict` (they are the agent's, checkpointed with it): attach them again after a restore.
+
+        Keyword Args:
+            value_fn (callable, optional): ``value_fn(observation [n, obs_dim], goal [n, goal_dim]) -> [n]``.
+            policy_fn (callable, optional): ``policy_fn(observation [n, obs_dim], goal [n, goal_dim]) -> [n,
+                action_dim]``.
+
+        Raises:
+            TypeError: naming the argument, if it is not callable.
+        """
+        for name, fn in (("value_fn", value_fn), ("policy_fn", policy_fn)):
+            if fn is None:
+                continue
+            if not callable(fn):
+                raise TypeError(f"{name} must be a callable (observation, goal) -> tensor, got {fn!r}.")
+            self._agent[name] = fn
+        return self
+
+    def agent_fn(self, name: str) -> AgentFn:
+        """The attached agent function ``name`` (one of :data:`AGENT_FUNCTIONS`).
+
+        Raises:
+            ValueError: if ``name`` is not an agent function.
+            RuntimeError: naming the proposer, if it has not been attached.
+        """
+        if name not in AGENT_FUNCTIONS:
+            raise ValueError(f"name must be one of {AGENT_FUNCTIONS}, got {name!r}.")
+        fn = self.__dict__.get("_agent", {}).get(name)
+        if fn is None:
+            raise RuntimeError(
+                f"{type(self).__name__} needs the agent's {name}: call attach_agent({name}=...) before its first reset."
+            )
+        return fn
 
     # -- learning -----------------------------------------------------------------------------------------------
     def observe(self, batch: TensorDictBase) -> None:

@@ -27,12 +27,16 @@ class ResetGoal(Transform):
     """Sets the desired goal of every episode from a :class:`~dcg.proposers.GoalProposer`, at every (partial) reset.
 
     Modelled on TorchRL's :class:`~torchrl.envs.transforms.TargetReturn`. At each reset the transform asks the
-    proposer for exactly as many goals as envs are being reset (``proposer.propose(k)``; the ``reset_key`` mask of
-    collectors, :class:`~torchrl.envs.SerialEnv` and :class:`~torchrl.envs.ParallelEnv` selects them) and writes
-    them into the reset output's goal entry; the other envs keep their goal. During steps it copies the step input's
-    goal into the ``"next"`` tensordict, so the goal stays constant within an episode and the transform holds no
-    per-env state (it works on top of batched envs). Like ``TargetReturn`` it only acts inside an env: called on
-    data (a replay buffer's sample, a module's input) it raises, as there is no reset to propose goals at.
+    proposer for exactly as many goals as envs are being reset (the ``reset_key`` mask of collectors,
+    :class:`~torchrl.envs.SerialEnv` and :class:`~torchrl.envs.ParallelEnv` selects them) and writes them into the
+    reset output's goal entry; the other envs keep their goal. The proposer is asked
+    ``proposer.propose_at_reset(rows)``, ``rows`` being the reset output of the ``k`` envs being reset, flattened to
+    ``[k]`` and holding the entries the proposer names in ``proposer.reset_keys`` (e.g. ``"observation"``: their
+    start states); for a proposer without reset keys (or without that method) this is ``proposer.propose(k)``.
+    During steps it copies the step input's goal into the ``"next"`` tensordict, so the goal stays constant within an
+    episode and the transform holds no per-env state (it works on top of batched envs). Like ``TargetReturn`` it
+    only acts inside an env: called on data (a replay buffer's sample, a module's input) it raises, as there is no
+    reset to propose goals at.
 
     Keys: :attr:`in_keys` are the goal entry (read from the step input) and, with ``reward_fn``, the achieved-goal
     entry (read from ``"next"``); :attr:`out_keys` are the goal entry and, with ``reward_fn``, the reward and
@@ -54,8 +58,9 @@ class ResetGoal(Transform):
     would neither share its RNG nor see :meth:`~dcg.proposers.GoalProposer.observe`.
 
     Args:
-        proposer (GoalProposer): chooses the goals; ``propose(k)`` must return a finite ``[k, *goal_shape]``
-            tensor, ``goal_shape`` being the goal spec's shape without the env's batch dimensions.
+        proposer (GoalProposer): chooses the goals; ``propose_at_reset(rows)`` (or ``propose(k)``) must return a
+            finite ``[k, *goal_shape]`` tensor, ``goal_shape`` being the goal spec's shape without the env's batch
+            dimensions.
 
     Keyword Args:
         goal_key (NestedKey): the goal entry, in the parent's observation spec. Default ``"desired_goal"``.
@@ -163,17 +168,34 @@ class ResetGoal(Transform):
             return tuple(goal.shape[tensordict.batch_dims :])
         return (int(self.proposer.goal_dim),)
 
-    def _proposals(self, k: int, goal_shape: tuple[int, ...], like: torch.Tensor) -> torch.Tensor:
-        goals = self.proposer.propose(k)
+    def _ask(self, k: int, rows: Callable[[tuple[NestedKey, ...]], TensorDictBase]) -> tuple[Any, str]:
+        """The proposer's goals for ``k`` envs, and the call that gave them (for error messages).
+
+        ``rows(keys)`` builds the reset rows holding ``keys``; it is only called for a proposer with reset keys.
+        """
+        propose_at_reset = getattr(self.proposer, "propose_at_reset", None)
+        keys = tuple(getattr(self.proposer, "reset_keys", ()) or ())
+        if callable(propose_at_reset) and keys:
+            return propose_at_reset(rows(keys)), f"propose_at_reset(<{k} reset rows>)"
+        return self.proposer.propose(k), f"propose({k})"
+
+    def _proposals(
+        self,
+        k: int,
+        goal_shape: tuple[int, ...],
+        like: torch.Tensor,
+        rows: Callable[[tuple[NestedKey, ...]], TensorDictBase],
+    ) -> torch.Tensor:
+        goals, call = self._ask(k, rows)
         if not isinstance(goals, torch.Tensor):
-            raise TypeError(f"{self.proposer!r}.propose({k}) must return a torch.Tensor, got {type(goals).__name__}.")
+            raise TypeError(f"{self.proposer!r}.{call} must return a torch.Tensor, got {type(goals).__name__}.")
         if tuple(goals.shape) != (k, *goal_shape):
             raise ValueError(
-                f"{self.proposer!r}.propose({k}) returned shape {tuple(goals.shape)}, but the goal spec of "
+                f"{self.proposer!r}.{call} returned shape {tuple(goals.shape)}, but the goal spec of "
                 f"{self.goal_key!r} needs ({k}, {', '.join(map(str, goal_shape))})."
             )
         if goals.dtype == torch.bool or (goals.dtype.is_floating_point and not bool(torch.isfinite(goals).all())):
-            raise ValueError(f"{self.proposer!r}.propose({k}) returned non-finite or boolean goals: {goals}.")
+            raise ValueError(f"{self.proposer!r}.{call} returned non-finite or boolean goals: {goals}.")
         return goals.to(device=like.device, dtype=like.dtype)
 
     def _success(self, achieved: torch.Tensor, goal: torch.Tensor, reward: torch.Tensor | None = None) -> torch.Tensor:
@@ -236,7 +258,11 @@ class ResetGoal(Transform):
             goal = torch.zeros(*batch_size, *goal_shape, dtype=dtype, device=tensordict_reset.device)
         flat_mask = mask.reshape(-1)
         flat_goal = goal.reshape(-1, *goal_shape).clone()
-        flat_goal[flat_mask] = self._proposals(k, goal_shape, flat_goal)
+
+        def rows(keys: tuple[NestedKey, ...]) -> TensorDictBase:  # the reset output of the envs being reset
+            return tensordict_reset.select(*keys, strict=False).reshape(-1)[flat_mask]
+
+        flat_goal[flat_mask] = self._proposals(k, goal_shape, flat_goal, rows)
         goal = flat_goal.reshape(*batch_size, *goal_shape)
         tensordict_reset.set(self.goal_key, goal)
         logger.debug("%s: %d of %d envs reset, new goals proposed.", type(self).__name__, k, flat_mask.numel())

@@ -45,6 +45,80 @@ def test_interface_defaults() -> None:
     assert "rng_state" in proposer.state_dict()
 
 
+@pytest.mark.parametrize("kind", KINDS)
+def test_propose_at_reset_without_reset_keys_is_propose(kind: str) -> None:
+    a, b = make(kind, seed=3), make(kind, seed=3)
+    assert a.reset_keys == () and a.needs_agent == ()
+    rows = TensorDict({"observation": torch.randn(6, 8)}, batch_size=[6])
+    assert torch.equal(a.propose_at_reset(rows), b.propose(6))  # the rows are not read
+    assert torch.equal(a.propose(9), b.propose(9))  # and the same random numbers were drawn
+    assert a.propose_at_reset(TensorDict({}, batch_size=[0])).shape == (0, 2)
+
+
+class AboveStart(GoalProposer):
+    """Each goal 0.1 above the row's achieved goal, plus a seeded jitter of 0 (draws one number per row)."""
+
+    reset_keys = ("achieved_goal", ("nested", "observation"))
+
+    def _propose(self, n: int) -> torch.Tensor:
+        raise RuntimeError("AboveStart needs the reset data")
+
+    def _propose_at_reset(self, reset_data) -> torch.Tensor:
+        jitter = 0 * torch.rand(reset_data.batch_size[0], 1, generator=self.generator)
+        return reset_data["achieved_goal"] + torch.tensor([0.0, 0.1]) + jitter
+
+
+def test_propose_at_reset_reads_the_reset_keys() -> None:
+    proposer = AboveStart(2, seed=0)
+    start = torch.tensor([[0.0, 0.0], [0.5, -0.5]])
+    rows = TensorDict({"achieved_goal": start, ("nested", "observation"): torch.zeros(2, 3)}, batch_size=[2])
+    assert torch.allclose(proposer.propose_at_reset(rows), start + torch.tensor([0.0, 0.1]))
+    assert proposer.propose_at_reset(rows[:0]).shape == (0, 2)
+    with pytest.raises(KeyError, match=r"AboveStart reads \[\('nested', 'observation'\)\] at reset"):
+        proposer.propose_at_reset(TensorDict({"achieved_goal": start}, batch_size=[2]))
+    with pytest.raises(TypeError, match=r"reset_data must be a TensorDict of \[k\] rows, got batch_size \[2, 1\]"):
+        proposer.propose_at_reset(rows.unsqueeze(-1))
+    with pytest.raises(TypeError, match="reset_data must be a TensorDict"):
+        proposer.propose_at_reset(start)
+    with pytest.raises(RuntimeError, match="needs the reset data"):
+        proposer.propose(2)
+
+    class Wrong(AboveStart):
+        def _propose_at_reset(self, reset_data) -> torch.Tensor:
+            return torch.zeros(1, 3)
+
+    with pytest.raises(RuntimeError, match=r"_propose_at_reset\(<2 rows>\) must return a tensor of shape \(2, 2\)"):
+        Wrong(2).propose_at_reset(rows)
+
+
+def test_attach_agent() -> None:
+    class Critical(Zeros):
+        needs_agent = ("value_fn", "policy_fn")
+
+    proposer = Critical(2)
+    for name in ("value_fn", "policy_fn"):
+        with pytest.raises(RuntimeError, match=f"Critical needs the agent's {name}: call attach_agent"):
+            proposer.agent_fn(name)
+    with pytest.raises(ValueError, match="name must be one of"):
+        proposer.agent_fn("critic")
+    with pytest.raises(TypeError, match="value_fn must be a callable"):
+        proposer.attach_agent(value_fn=3)
+
+    def value(observation: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        return -goal.norm(dim=-1)
+
+    def policy(observation: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        return goal - observation[:, :2]
+
+    assert proposer.attach_agent(value_fn=value) is proposer
+    assert proposer.agent_fn("value_fn") is value
+    with pytest.raises(RuntimeError, match="policy_fn"):
+        proposer.agent_fn("policy_fn")
+    proposer.attach_agent(policy_fn=policy)  # value_fn=None keeps the one attached
+    assert proposer.agent_fn("value_fn") is value and proposer.agent_fn("policy_fn") is policy
+    assert "value_fn" not in str(proposer.state_dict())  # the agent is not the proposer's state
+
+
 def test_interface_checks_the_subclass_output() -> None:
     class Wrong(GoalProposer):
         def _propose(self, n: int) -> torch.Tensor:

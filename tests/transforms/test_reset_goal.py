@@ -484,3 +484,82 @@ def test_declared_keys_and_reset_key() -> None:
         TensorDict(desired_goal=torch.zeros(2, 2), batch_size=[2]),
     )
     assert len(custom.proposer.calls[-1]) == 1 and bool((out["desired_goal"][1] == 0).all())
+
+
+# -- reset data -----------------------------------------------------------------------------------------------------
+class StartRecorder(GoalProposer):
+    """Reads the start states: each goal is the start's achieved goal plus a known offset; records the rows."""
+
+    reset_keys = ("observation", "achieved_goal")
+
+    def __init__(self) -> None:
+        super().__init__(2, seed=0)
+        self.rows: list[TensorDictBase] = []
+
+    def _propose(self, n: int) -> torch.Tensor:
+        raise AssertionError("ResetGoal must ask propose_at_reset")
+
+    def _propose_at_reset(self, reset_data: TensorDictBase) -> torch.Tensor:
+        self.rows.append(reset_data.clone())
+        return reset_data["achieved_goal"] + torch.tensor([0.3, -0.2])
+
+
+def test_the_proposer_gets_the_reset_rows_of_the_envs_reset() -> None:
+    proposer = StartRecorder()
+    base = CrossGrid(batch_size=4, seed=0)
+    env = TransformedEnv(base, ResetGoal(proposer, reward_fn=REWARD))
+    check_env_specs(env)
+    proposer.rows.clear()
+    td = env.reset()
+    (rows,) = proposer.rows
+    assert rows.batch_size == (4,) and set(rows.keys()) == {"observation", "achieved_goal"}  # only the reset keys
+    assert torch.equal(rows["observation"], td["observation"])
+    assert torch.equal(td["desired_goal"], td["achieved_goal"] + torch.tensor([0.3, -0.2]))
+    td = step_mdp(env.step(env.rand_action(td)))
+    td["_reset"] = torch.tensor([[False], [True], [False], [True]])
+    before = td["desired_goal"].clone()
+    td = env.reset(td)
+    rows = proposer.rows[-1]
+    assert rows.batch_size == (2,)  # the envs reset, in order
+    assert torch.equal(rows["observation"], td["observation"][[1, 3]])
+    assert torch.equal(td["desired_goal"][[0, 2]], before[[0, 2]])
+    rollout = env.rollout(5, zero_policy, tensordict=td, auto_reset=False)
+    assert torch.equal(rollout["next", "reward"], REWARD(rollout["next", "achieved_goal"], rollout["desired_goal"]))
+
+
+@pytest.mark.parametrize("batched", ["serial", "parallel"])
+def test_reset_rows_of_batched_envs_are_flattened(batched: str) -> None:
+    proposer = StartRecorder()
+    make = functools.partial(CrossGrid, batch_size=1, horizon=4, seed=0)
+    base = SerialEnv(2, make) if batched == "serial" else ParallelEnv(2, make, mp_start_method="fork")
+    env = TransformedEnv(base, ResetGoal(proposer))
+    try:
+        td = env.reset()
+        assert proposer.rows[-1].batch_size == (2,)
+        assert torch.equal(proposer.rows[-1]["observation"], td["observation"].reshape(2, -1))
+        td["_reset"] = torch.tensor([[[True]], [[False]]])
+        td = env.reset(td)
+        assert proposer.rows[-1].batch_size == (1,)
+        assert torch.equal(td["desired_goal"][0, 0], td["achieved_goal"][0, 0] + torch.tensor([0.3, -0.2]))
+    finally:
+        env.close()
+
+
+def test_a_missing_reset_key_is_named() -> None:
+    class NeedsVelocity(StartRecorder):
+        reset_keys = ("velocity",)
+
+    env = TransformedEnv(CrossGrid(batch_size=2, seed=0), ResetGoal(NeedsVelocity()))
+    with pytest.raises(KeyError, match=r"NeedsVelocity reads \['velocity'\] at reset"):
+        env.reset()
+
+
+def test_proposers_without_reset_keys_are_asked_propose() -> None:
+    class NoRows(RecordingProposer):
+        def propose_at_reset(self, reset_data: TensorDictBase) -> torch.Tensor:
+            raise AssertionError("a proposer without reset keys is asked propose(k)")
+
+    proposer = NoRows()
+    env = TransformedEnv(CrossGrid(batch_size=3, seed=0), ResetGoal(proposer))
+    td = env.reset()
+    assert torch.equal(td["desired_goal"], proposer.calls[-1])
