@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 from tensordict import NestedKey, TensorDictBase
 
-__all__ = ["collector_mask", "split_at_done", "trajectory_ids"]
+__all__ = ["collector_mask", "finished_episodes", "split_at_done", "trajectory_ids"]
 
 
 def split_at_done(done: torch.Tensor) -> torch.Tensor:
@@ -129,3 +129,71 @@ def collector_mask(
     if mask is None or mask.numel() != (batch.numel() if n is None else n):
         return None
     return mask.reshape(-1).cpu().bool()
+
+
+def finished_episodes(
+    batch: TensorDictBase,
+    *,
+    success_key: NestedKey = ("next", "success"),
+    traj_key: NestedKey = ("collector", "traj_ids"),
+    done_key: NestedKey = ("next", "done"),
+    mask_key: NestedKey = ("collector", "mask"),
+    who: str = "observe",
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The episodes that end in ``batch``: the flat index of each one's first row and whether it succeeded.
+
+    An episode is a trajectory (:func:`trajectory_ids`) with a ``done_key`` flag among its rows (without done flags,
+    every trajectory counts); it succeeded if ``success_key`` is true at any of its rows. Rows outside the
+    collector's mask (:func:`collector_mask`) are left out. A trajectory that a batch cuts off is counted in the
+    batch where it ends, so that every episode is counted once.
+
+    Args:
+        batch (TensorDictBase): collected data, ``[n_envs, T]`` or flat ``[N]``.
+
+    Keyword Args:
+        success_key (NestedKey): the success flags. Default ``("next", "success")``.
+        traj_key, done_key, mask_key (NestedKey): as for :func:`trajectory_ids` and :func:`collector_mask`.
+        who (str): the caller, named in the errors. Default ``"observe"``.
+
+    Returns:
+        ``(first_rows, success)``: int64 ``[E]`` indices into the flattened batch and bool ``[E]``, in increasing
+        trajectory id.
+
+    Raises:
+        KeyError: naming ``who``, if the success flags are missing.
+        ValueError: if they do not hold one flag per row.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from dcg.trajectories import finished_episodes
+        >>> done = torch.tensor([[False, True, False], [False, False, True]]).unsqueeze(-1)
+        >>> success = torch.tensor([[False, True, True], [False, False, False]]).unsqueeze(-1)
+        >>> batch = TensorDict({("next", "done"): done, ("next", "success"): success}, batch_size=[2, 3])
+        >>> first, succeeded = finished_episodes(batch)  # env 0's second episode has not ended
+        >>> first.tolist(), succeeded.tolist()
+        ([0, 3], [True, False])
+    """
+    n = batch.numel()
+    success = batch.get(success_key, None)
+    if success is None:
+        raise KeyError(f"{who}: the batch has no {success_key!r} entry (the episodes' success).")
+    if success.numel() != n:
+        raise ValueError(f"batch[{success_key!r}] must hold one flag per row ({n}), got shape {tuple(success.shape)}.")
+    ids = trajectory_ids(batch, n, traj_key=traj_key, done_key=done_key, who=who)
+    success = success.reshape(-1).cpu().bool()
+    done = batch.get(done_key, None)
+    done = done.reshape(-1).cpu().bool() if done is not None and done.numel() == n else torch.ones(n, dtype=torch.bool)
+    rows = torch.arange(n)
+    keep = collector_mask(batch, n, mask_key=mask_key)
+    if keep is not None:
+        ids, success, done, rows = ids[keep], success[keep], done[keep], rows[keep]
+    if rows.numel() == 0:
+        return torch.empty(0, dtype=torch.long), torch.empty(0, dtype=torch.bool)
+    unique, inverse = torch.unique(ids, return_inverse=True)
+    g = unique.shape[0]
+    first = torch.full((g,), n, dtype=torch.long).scatter_reduce(0, inverse, rows, reduce="amin")
+    succeeded = torch.zeros(g, dtype=torch.long).scatter_reduce(0, inverse, success.long(), reduce="amax")
+    ended = torch.zeros(g, dtype=torch.long).scatter_reduce(0, inverse, done.long(), reduce="amax")
+    ended = ended.bool()
+    return first[ended], succeeded[ended].bool()

@@ -1,15 +1,18 @@
-"""Neural-network modules of dcg: the target discriminator, GoalGAN's LSGAN and the pieces of HER's actor and critic."""
+"""Neural-network modules and models of dcg: the target discriminator, GoalGAN's LSGAN, the pieces of HER's actor and
+critic, and the density and value models of the curricula (a goal KDE)."""
 
 from dcg.modules.discriminator import TargetDiscriminator
 from dcg.modules.exploration import HERExploration
 from dcg.modules.fixed_scale import FixedNormalScale
 from dcg.modules.her_networks import HERActor, HERCritic
+from dcg.modules.kde import GaussianKDE
 from dcg.modules.lsgan import LSGAN, discriminator_loss, generator_loss
 from dcg.modules.normalizer import NormalizedInput, RunningNormalizer, normalized_input
 
 __all__ = [
     "LSGAN",
     "FixedNormalScale",
+    "GaussianKDE",
     "HERActor",
     "HERCritic",
     "HERExploration",

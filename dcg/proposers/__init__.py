@@ -10,6 +10,7 @@ from dcg.proposers.checks import (
     check_nonnegative,
     goal_box,
 )
+from dcg.proposers.cutoff import AdaptiveCutoff, cutoff_floor
 from dcg.proposers.directed import DirectedHERProposer, best_per_trajectory
 from dcg.proposers.directed_goalgan import DirectedGoalGANProposer
 from dcg.proposers.env_goals import EnvGoalProposer, EnvOwnGoals
@@ -24,8 +25,11 @@ from dcg.proposers.goalgan import (
     goal_success_rates,
     label_goals,
 )
+from dcg.proposers.mega import MEGAProposer, mega_choice
 from dcg.proposers.nearest import NearestAchievedGoalProposer
+from dcg.proposers.omega import OMEGAProposer, omega_alpha
 from dcg.proposers.proposer import GoalProposer
+from dcg.proposers.ring_buffer import RingBuffer
 from dcg.proposers.target_rating import TargetRating, TargetRatingMixin, select_by_rating
 from dcg.proposers.targets import TargetGoalProposer
 from dcg.proposers.uniform import UniformGoalProposer
@@ -35,6 +39,7 @@ __all__ = [
     "LABEL_NAMES",
     "MASTERED",
     "TOO_HARD",
+    "AdaptiveCutoff",
     "Bound",
     "DirectedGoalGANProposer",
     "DirectedHERProposer",
@@ -44,7 +49,10 @@ __all__ = [
     "GoalBuffer",
     "GoalGANProposer",
     "GoalProposer",
+    "MEGAProposer",
     "NearestAchievedGoalProposer",
+    "OMEGAProposer",
+    "RingBuffer",
     "TargetGoalProposer",
     "TargetRating",
     "TargetRatingMixin",
@@ -56,8 +64,11 @@ __all__ = [
     "check_fraction",
     "check_goals",
     "check_nonnegative",
+    "cutoff_floor",
     "goal_box",
     "goal_success_rates",
     "label_goals",
+    "mega_choice",
+    "omega_alpha",
     "select_by_rating",
 ]
