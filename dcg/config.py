@@ -424,7 +424,7 @@ def _check_entry(name: str, entry: Entry, value: Any) -> None:
 
 
 # -- the recipes' schemas -------------------------------------------------------------------------------------------
-HER_GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env")
+HER_GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env", "mega", "omega")
 """``recipes/her.py``'s initial-goal proposers (the ``goals`` entry; ``recipes/her.py``'s ``GOALS``)."""
 
 GOALGAN_METHODS = ("goalgan", "directed_goalgan", "targets", *UNIFORM_GOALS)
@@ -532,6 +532,8 @@ HER_SCHEMA = Schema(
             "pretrain_steps": _COUNT,
             "pretrain_rollouts": Int(low=0),
         },
+        "mega": {"candidates": _COUNT, "kde_samples": _COUNT, "bandwidth": _POSITIVE, "initial_cutoff": Float()},
+        "omega": {"beta": Float(), "desired_samples": _COUNT},
         **_RUN,
     },
     rules=(_needs_targets_file, _uniform_fits_env("goals"), _workers_divide_n_envs),

@@ -63,7 +63,9 @@ from dcg.proposers import (
     DirectedHERProposer,
     FixedGoalProposer,
     GoalProposer,
+    MEGAProposer,
     NearestAchievedGoalProposer,
+    OMEGAProposer,
     TargetGoalProposer,
 )
 from dcg.proposers.env_goals import EnvOwnGoals
@@ -73,7 +75,7 @@ from dcg.storages import IndexSelectStorage
 from dcg.tasks import UNIFORM_GOALS, Task, make_task
 from dcg.transforms import HindsightRelabel, ResetGoal
 
-GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env")  # env: the env's own goals (plain HER)
+GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env", "mega", "omega")  # env: plain HER
 METRICS = [
     "cycle",
     "env_steps",
@@ -117,8 +119,42 @@ def build_task(cfg: dict) -> Task:
         raise SystemExit(str(error)) from error
 
 
+def discount(cfg: dict, task: Task) -> float:
+    """The critic's discount: ``gamma``, by default ``1 - 1 / horizon``."""
+    return cfg["gamma"] or 1 - 1 / task.horizon
+
+
+def build_mega(cfg: dict, task: Task) -> MEGAProposer:
+    """MEGA (``goals=mega``) or OMEGA (``goals=omega``), with the ``mega`` (and ``omega``) entries.
+
+    Their cutoff is in units of the sparse ``-1`` / ``0`` reward (minus the steps to a goal): other rewards refused.
+    """
+    if tuple(task.reward_range) != (-1.0, 0.0):
+        raise SystemExit(
+            f"goals={cfg['goals']}: MEGA's reachability cutoff is for the -1 / 0 reward (values about minus the steps "
+            f"to a goal); {task.name} rewards in {tuple(task.reward_range)}"
+        )
+    m = cfg["mega"]
+    kwargs = {
+        "gamma": discount(cfg, task),
+        "horizon": task.horizon,
+        "candidates": m["candidates"],
+        "kde_samples": m["kde_samples"],
+        "bandwidth": m["bandwidth"],
+        "initial_cutoff": m["initial_cutoff"],
+        "buffer_size": cfg["buffer_size"],
+        "seed": cfg["seed"],
+    }
+    if cfg["goals"] == "omega":
+        o = cfg["omega"]
+        return OMEGAProposer(task.targets, beta=o["beta"], desired_samples=o["desired_samples"], **kwargs)
+    return MEGAProposer(task.targets, **kwargs)
+
+
 def build_proposer(cfg: dict, task: Task) -> tuple[GoalProposer, TargetDiscriminator | None]:
     """The initial-goal proposer of ``cfg["goals"]``, and Directed HER's target discriminator (else ``None``)."""
+    if cfg["goals"] in ("mega", "omega"):
+        return build_mega(cfg, task), None
     if cfg["goals"] in ("directed", "directed_prio"):
         d = cfg["discriminator"]
         discriminator = TargetDiscriminator(task.goal_dim, hidden=tuple(d["hidden"]), lr=d["lr"])
@@ -168,11 +204,6 @@ class Agent:
     optim_critic: torch.optim.Optimizer
     target_update: ForeachSoftUpdate
     explore: TensorDictSequential  # the actor, then exploration noise and random actions
-
-
-def discount(cfg: dict, task: Task) -> float:
-    """The critic's discount: ``gamma``, by default ``1 - 1 / horizon``."""
-    return cfg["gamma"] or 1 - 1 / task.horizon
 
 
 def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:

@@ -7,6 +7,7 @@ horizon: null           # gymnasium ids: episode length, default the env spec's 
 env_kwargs: null        # gymnasium ids: gymnasium.make kwargs of the training and evaluation envs
 uniform_env_kwargs: null  # gymnasium ids with unbounded goals: gymnasium.make kwargs of the env whose goals HER Uniform uses
 goals: directed         # directed | directed_prio | targets | l2 | uniform_box | uniform_feasible | uniform (gym ids)
+                        # | env (gym ids) | mega | omega
 seed: 0
 out: null               # default: results/her/<env>_<goals>_s<seed>
 
@@ -38,6 +39,12 @@ noise_std: 0.2
 eps: 0.2                # probability of a training target as initial goal (directed, directed_prio)
 n_targets: 100          # training targets drawn from the target region (grids)
 discriminator: {hidden: [64, 64], lr: 0.001, steps: 100, pretrain_steps: 300, pretrain_rollouts: 10}
+
+# MEGA and OMEGA (Pitis et al. 2020; spitis/mrl experiments/mega/train_mega.py and its config defaults): achieved goals
+# sampled per reset env, KDE samples and bandwidth (standardised units), the first reachability cutoff (-steps);
+# OMEGA's mixing offset beta and its desired-goal (target) samples
+mega: {candidates: 100, kde_samples: 10000, bandwidth: 0.1, initial_cutoff: -3.0}
+omega: {beta: -3.0, desired_samples: 1000}
 
 # evaluation, logging, checkpoints
 eval_every: 5           # cycles
