@@ -1,5 +1,5 @@
 """Neural-network modules and models of dcg: the target discriminator, GoalGAN's LSGAN, the pieces of HER's actor and
-critic, and the density and value models of the curricula (a goal KDE)."""
+critic, and the density and value models of the curricula (a goal KDE, VDS's value ensemble)."""
 
 from dcg.modules.discriminator import TargetDiscriminator
 from dcg.modules.exploration import HERExploration
@@ -8,6 +8,7 @@ from dcg.modules.her_networks import HERActor, HERCritic
 from dcg.modules.kde import GaussianKDE
 from dcg.modules.lsgan import LSGAN, discriminator_loss, generator_loss
 from dcg.modules.normalizer import NormalizedInput, RunningNormalizer, normalized_input
+from dcg.modules.value_ensemble import ValueEnsemble
 
 __all__ = [
     "LSGAN",
@@ -19,6 +20,7 @@ __all__ = [
     "NormalizedInput",
     "RunningNormalizer",
     "TargetDiscriminator",
+    "ValueEnsemble",
     "discriminator_loss",
     "generator_loss",
     "normalized_input",

@@ -33,6 +33,7 @@ from dcg.proposers.ring_buffer import RingBuffer
 from dcg.proposers.target_rating import TargetRating, TargetRatingMixin, select_by_rating
 from dcg.proposers.targets import TargetGoalProposer
 from dcg.proposers.uniform import UniformGoalProposer
+from dcg.proposers.vds import VDSProposer, disagreement_choice
 
 __all__ = [
     "INTERMEDIATE",
@@ -57,6 +58,7 @@ __all__ = [
     "TargetRating",
     "TargetRatingMixin",
     "UniformGoalProposer",
+    "VDSProposer",
     "achieved_goals",
     "as_bound",
     "best_per_trajectory",
@@ -65,6 +67,7 @@ __all__ = [
     "check_goals",
     "check_nonnegative",
     "cutoff_floor",
+    "disagreement_choice",
     "goal_box",
     "goal_success_rates",
     "label_goals",
