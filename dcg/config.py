@@ -424,7 +424,7 @@ def _check_entry(name: str, entry: Entry, value: Any) -> None:
 
 
 # -- the recipes' schemas -------------------------------------------------------------------------------------------
-HER_GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env", "mega", "omega")
+HER_GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env", "mega", "omega", "vds")
 """``recipes/her.py``'s initial-goal proposers (the ``goals`` entry; ``recipes/her.py``'s ``GOALS``)."""
 
 GOALGAN_METHODS = ("goalgan", "directed_goalgan", "targets", *UNIFORM_GOALS)
@@ -534,6 +534,14 @@ HER_SCHEMA = Schema(
         },
         "mega": {"candidates": _COUNT, "kde_samples": _COUNT, "bandwidth": _POSITIVE, "initial_cutoff": Float()},
         "omega": {"beta": Float(), "desired_samples": _COUNT},
+        "vds": {
+            "candidates": _COUNT,
+            "ensemble": Int(low=2),
+            "lr": _POSITIVE,
+            "steps": Int(low=0),
+            "batch_size": _COUNT,
+            "polyak": _FRACTION,
+        },
         **_RUN,
     },
     rules=(_needs_targets_file, _uniform_fits_env("goals"), _workers_divide_n_envs),

@@ -67,6 +67,7 @@ from dcg.proposers import (
     NearestAchievedGoalProposer,
     OMEGAProposer,
     TargetGoalProposer,
+    VDSProposer,
 )
 from dcg.proposers.env_goals import EnvOwnGoals
 from dcg.run_folder import RunFolder
@@ -75,7 +76,7 @@ from dcg.storages import IndexSelectStorage
 from dcg.tasks import UNIFORM_GOALS, Task, make_task
 from dcg.transforms import HindsightRelabel, ResetGoal
 
-GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env", "mega", "omega")  # env: plain HER
+GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env", "mega", "omega", "vds")  # env: HER
 METRICS = [
     "cycle",
     "env_steps",
@@ -151,10 +152,38 @@ def build_mega(cfg: dict, task: Task) -> MEGAProposer:
     return MEGAProposer(task.targets, **kwargs)
 
 
+def build_vds(cfg: dict, task: Task) -> VDSProposer:
+    """VDS (``goals=vds``) with the ``vds`` entries: candidates uniform over the feasible goals (grids) or the goal
+    space (gymnasium ids), an ensemble of the agent's critic's size, targets clipped to the returns' range."""
+    v, gamma = cfg["vds"], discount(cfg, task)
+    sampler = task.uniform_proposer("uniform_feasible" if task.layout is not None else "uniform", cfg["seed"] + 1)
+    activation = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[cfg["activation"]]
+    return VDSProposer(
+        sampler,
+        obs_dim=task.obs_dim,
+        action_dim=task.action_dim,
+        gamma=gamma,
+        value_range=(task.reward_range[0] / (1 - gamma), task.reward_range[1] / (1 - gamma)),
+        ensemble_size=v["ensemble"],
+        num_candidates=v["candidates"],
+        hidden=tuple(cfg["hidden"]),
+        activation=activation,
+        lr=v["lr"],
+        steps=v["steps"],
+        batch_size=v["batch_size"],
+        polyak=v["polyak"],
+        buffer_size=cfg["buffer_size"],
+        clip_obs=cfg["clip_obs"],
+        seed=cfg["seed"],
+    )
+
+
 def build_proposer(cfg: dict, task: Task) -> tuple[GoalProposer, TargetDiscriminator | None]:
     """The initial-goal proposer of ``cfg["goals"]``, and Directed HER's target discriminator (else ``None``)."""
     if cfg["goals"] in ("mega", "omega"):
         return build_mega(cfg, task), None
+    if cfg["goals"] == "vds":
+        return build_vds(cfg, task), None
     if cfg["goals"] in ("directed", "directed_prio"):
         d = cfg["discriminator"]
         discriminator = TargetDiscriminator(task.goal_dim, hidden=tuple(d["hidden"]), lr=d["lr"])

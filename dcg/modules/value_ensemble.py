@@ -38,6 +38,7 @@ class ValueEnsemble(nn.Module):
     Keyword Args:
         size (int): the number of Q-functions, ``>= 2``. Default ``3``.
         hidden (sequence of int): the hidden layers of each. Default ``(256, 256, 256)`` (the reference's DDPG nets).
+        activation (type): the hidden layers' activation. Default :class:`torch.nn.ReLU` (the reference's).
         lr (float): Adam's learning rate, ``> 0``. Default ``1e-3``.
         gamma (float): the discount, in ``(0, 1]``. Default ``0.98``.
         polyak (float): the weight of the old target parameters in :meth:`update_targets`, in ``[0, 1]``. Default
@@ -73,6 +74,7 @@ class ValueEnsemble(nn.Module):
         *,
         size: int = 3,
         hidden: Sequence[int] = (256, 256, 256),
+        activation: type[nn.Module] = nn.ReLU,
         lr: float = 1e-3,
         gamma: float = 0.98,
         polyak: float = 0.95,
@@ -107,7 +109,12 @@ class ValueEnsemble(nn.Module):
             if seed is not None:
                 torch.manual_seed(seed)
             self.members = nn.ModuleList(
-                MLP(in_features=obs_dim + goal_dim + action_dim, out_features=1, num_cells=list(hidden))
+                MLP(
+                    in_features=obs_dim + goal_dim + action_dim,
+                    out_features=1,
+                    num_cells=list(hidden),
+                    activation_class=activation,
+                )
                 for _ in range(size)
             )
         self.targets = copy.deepcopy(self.members).requires_grad_(False)

@@ -21,6 +21,7 @@ from typing import Any
 import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey, unravel_key
+from torch import nn
 
 from dcg.modules.value_ensemble import ValueEnsemble
 from dcg.proposers.checks import check_count
@@ -95,6 +96,7 @@ class VDSProposer(GoalProposer):
         ensemble_size (int): the number of Q-functions, ``>= 2``. Default ``3``.
         num_candidates (int): candidates per env being reset, ``>= 1``. Default ``1000``.
         hidden (sequence of int): each Q-function's hidden layers. Default ``(256, 256, 256)``.
+        activation (type): their activation. Default :class:`torch.nn.ReLU`.
         lr (float): the members' learning rate. Default ``1e-3``.
         steps (int): TD steps per observe, ``>= 0``. Default ``100`` (``ve_n_batches``).
         batch_size (int): transitions per member and step, ``>= 1``. Default ``1000`` (``ve_batch_size``).
@@ -148,6 +150,7 @@ class VDSProposer(GoalProposer):
         ensemble_size: int = 3,
         num_candidates: int = 1000,
         hidden: Sequence[int] = (256, 256, 256),
+        activation: type[nn.Module] = nn.ReLU,
         lr: float = 1e-3,
         steps: int = 100,
         batch_size: int = 1000,
@@ -175,6 +178,7 @@ class VDSProposer(GoalProposer):
             action_dim,
             size=ensemble_size,
             hidden=hidden,
+            activation=activation,
             lr=lr,
             gamma=gamma,
             polyak=polyak,

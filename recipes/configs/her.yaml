@@ -7,7 +7,7 @@ horizon: null           # gymnasium ids: episode length, default the env spec's 
 env_kwargs: null        # gymnasium ids: gymnasium.make kwargs of the training and evaluation envs
 uniform_env_kwargs: null  # gymnasium ids with unbounded goals: gymnasium.make kwargs of the env whose goals HER Uniform uses
 goals: directed         # directed | directed_prio | targets | l2 | uniform_box | uniform_feasible | uniform (gym ids)
-                        # | env (gym ids) | mega | omega
+                        # | env (gym ids) | mega | omega | vds
 seed: 0
 out: null               # default: results/her/<env>_<goals>_s<seed>
 
@@ -45,6 +45,9 @@ discriminator: {hidden: [64, 64], lr: 0.001, steps: 100, pretrain_steps: 300, pr
 # OMEGA's mixing offset beta and its desired-goal (target) samples
 mega: {candidates: 100, kde_samples: 10000, bandwidth: 0.1, initial_cutoff: -3.0}
 omega: {beta: -3.0, desired_samples: 1000}
+# VDS (Zhang et al. 2020; zzyunzhi/vds baselines/her/experiment/config.py): candidates per reset env, Q-functions in
+# the ensemble (the agent's hidden layers), their learning rate, TD steps per cycle, batch per member, target polyak
+vds: {candidates: 1000, ensemble: 3, lr: 0.001, steps: 100, batch_size: 1000, polyak: 0.95}
 
 # evaluation, logging, checkpoints
 eval_every: 5           # cycles

@@ -1,4 +1,5 @@
-"""recipes/her.py with the curricula of the literature (goals=mega, omega): they run, checkpoint and resume exactly."""
+"""recipes/her.py with the curricula of the literature (goals=mega, omega, vds): they run, checkpoint and resume
+exactly."""
 
 import types
 
@@ -8,8 +9,9 @@ import torch
 from tests.recipes.recipe_files import load, metrics
 from tests.recipes.test_her_recipe import TINY
 
-CURRICULA = ["mega", "omega"]
-SMALL = [*TINY, "mega.kde_samples=500", "mega.candidates=20"]
+CURRICULA = ["mega", "omega", "vds"]
+SMALL = [*TINY, "mega.kde_samples=500", "mega.candidates=20", "vds.candidates=50", "vds.steps=3", "vds.batch_size=64"]
+STARTS_AT_TARGETS = {"mega", "omega"}  # before anything is achieved; VDS draws from its candidates at once
 
 
 @pytest.mark.parametrize("goals", CURRICULA)
@@ -27,8 +29,11 @@ def test_runs_and_resumes_exactly(tmp_path, goals):
     assert all(torch.equal(x, y) for x, y in zip(goals_a, goals_b, strict=True))
     task = her.build_task(her.load_her_config([f"goals={goals}", f"out={tmp_path / 'unused'}", *SMALL]))
     first, later = goals_a[0], torch.cat(goals_a[1:])
-    assert bool((first[:, None] == task.targets).all(-1).any(-1).all())  # nothing achieved yet: targets
-    assert not bool((later[:, None] == task.targets).all(-1).any(-1).all())  # then achieved goals
+    if goals in STARTS_AT_TARGETS:
+        assert bool((first[:, None] == task.targets).all(-1).any(-1).all())  # nothing achieved yet: targets
+    assert not bool((later[:, None] == task.targets).all(-1).any(-1).all())  # then goals of their own
+    if goals == "vds":
+        assert bool(task.layout.is_feasible(torch.cat(goals_a)).all())  # uniform feasible candidates
 
 
 def test_mega_refuses_rewards_other_than_minus_one_zero(tmp_path):
