@@ -591,6 +591,7 @@ GOALGAN_SCHEMA = Schema(
         "max_grad_norm": _POSITIVE,
         "reward_offset": Float(),
         "clip_obs": _POSITIVE,
+        "ppo_loss": Choice(("tanh_normal", "torchrl")),
         **_RUN,
     },
     rules=(_gan_needs_a_grid, _needs_targets_file, _uniform_fits_env("method"), _r_min_below_r_max, _enough_candidates),

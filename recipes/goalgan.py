@@ -16,7 +16,8 @@ TorchRL ``Collector`` over ``TransformedEnv(<env of goals_per_iteration envs>, R
 one episode per batch (the env comes from ``dcg.tasks.make_task``: a grid, where GoalGAN's methods run, or, for
 ``method=uniform`` / ``targets``, any gymnasium GoalEnv id with a ``targets_file``; on a grid PPO's uniform goals
 are ``uniform_box``, the whole box as in the thesis, or ``uniform_feasible``); each batch trains PPO
-(``ClipPPOLoss`` with ``GAE``), and ``trials`` batches make the iteration.
+(``GAE``, then the clipped PPO loss: TorchRL's ``ClipPPOLoss`` or, by default, the same losses from plain tensors,
+``dcg.objectives.TanhNormalPPOLoss``: ``ppo_loss``), and ``trials`` batches make the iteration.
 ``proposer.observe`` then labels every goal by its success rate over its ``trials`` episodes (too hard,
 intermediate, mastered), trains the GAN on the intermediate ones, stores the mastered ones and builds the next goal
 set; Directed GoalGAN also retrains its target discriminator. Every ``eval_every`` iterations the deterministic policy's
@@ -50,7 +51,8 @@ from tqdm import tqdm
 
 from dcg.config import GOALGAN_SCHEMA, load_config, run_main
 from dcg.evaluation import coverage
-from dcg.modules import FixedNormalScale, RunningNormalizer, TargetDiscriminator, normalized_input
+from dcg.modules import FixedNormalScale, NormalizedInput, RunningNormalizer, TargetDiscriminator, normalized_input
+from dcg.objectives import TanhNormalPPOLoss
 from dcg.proposers import (
     INTERMEDIATE,
     MASTERED,
@@ -164,7 +166,11 @@ def make_eval_env(cfg: dict, task: Task) -> TransformedEnv:
 
 @dataclass
 class Agent:
-    """PPO's policy and value nets (inputs normalised by running statistics), advantage, loss and optimiser."""
+    """PPO's policy and value nets (inputs normalised by running statistics), advantage, losses and optimiser.
+
+    ``loss`` (TorchRL's, on TensorDict minibatches; the checkpoint holds its state dict) and ``tensor_loss`` (the same
+    losses from plain tensors: ``policy_input`` rows, actions, log-probs, advantages, value targets) share the
+    networks and their parameters; ``ppo_update`` uses the one that ``ppo_loss`` names."""
 
     obs_norm: RunningNormalizer
     goal_norm: RunningNormalizer
@@ -172,11 +178,14 @@ class Agent:
     advantage: GAE
     loss: ClipPPOLoss
     optim: torch.optim.Optimizer
+    tensor_loss: TanhNormalPPOLoss
+    policy_input: NormalizedInput
 
 
 def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
     """A tanh-Gaussian policy (its scale learned or fixed: ``policy_scale``) and a value net (``hidden`` Tanh layers
-    each), GAE, the clipped PPO loss, Adam."""
+    each), GAE, the clipped PPO loss (TorchRL's and dcg's, on the same networks), Adam (``foreach``: the same steps as
+    the default single-tensor loop, bit for bit, in fewer calls)."""
     obs_dim, goal_dim, action_dim = task.obs_dim, task.goal_dim, task.action_dim
     obs_norm = RunningNormalizer(obs_dim, clip=cfg["clip_obs"])
     goal_norm = RunningNormalizer(goal_dim, clip=cfg["clip_obs"])
@@ -196,12 +205,9 @@ def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
         distribution_kwargs={"low": -1.0, "high": 1.0},
         return_log_prob=True,
     )
+    value_net = MLP(in_features=obs_dim + goal_dim, out_features=1, num_cells=hidden, activation_class=torch.nn.Tanh)
     critic = TensorDictSequential(
-        normalized_input([obs_norm, goal_norm]),
-        ValueOperator(
-            MLP(in_features=obs_dim + goal_dim, out_features=1, num_cells=hidden, activation_class=torch.nn.Tanh),
-            in_keys=["policy_input"],
-        ),
+        normalized_input([obs_norm, goal_norm]), ValueOperator(value_net, in_keys=["policy_input"])
     )
     advantage = GAE(gamma=cfg["gamma"], lmbda=cfg["lmbda"], value_network=critic, average_gae=False)
     loss = ClipPPOLoss(
@@ -214,8 +220,25 @@ def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
         loss_critic_type="l2",
         normalize_advantage=True,
     )
-    optim = torch.optim.Adam(loss.parameters(), lr=cfg["lr"])
-    return Agent(obs_norm=obs_norm, goal_norm=goal_norm, actor=actor, advantage=advantage, loss=loss, optim=optim)
+    tensor_loss = TanhNormalPPOLoss(
+        policy_net,
+        value_net,
+        clip_epsilon=cfg["clip_epsilon"],
+        entropy_coeff=cfg["entropy_coef"],
+        critic_coeff=cfg["critic_coef"],
+        normalize_advantage=True,
+    )
+    optim = torch.optim.Adam(loss.parameters(), lr=cfg["lr"], foreach=True)
+    return Agent(
+        obs_norm=obs_norm,
+        goal_norm=goal_norm,
+        actor=actor,
+        advantage=advantage,
+        loss=loss,
+        optim=optim,
+        tensor_loss=tensor_loss,
+        policy_input=NormalizedInput([obs_norm, goal_norm]),
+    )
 
 
 def checkpointed(agent: Agent, proposer: GoalProposer) -> dict[str, Any]:
@@ -277,19 +300,38 @@ def make_collector(
 
 
 def ppo_update(cfg: dict, agent: Agent, batch: TensorDictBase) -> dict[str, float]:
-    """PPO on one batch: GAE, then ``epochs`` passes of ``minibatches`` clipped-gradient steps; the last losses."""
+    """PPO on one batch: GAE, then ``epochs`` passes of ``minibatches`` clipped-gradient steps; the last losses.
+
+    ``ppo_loss=tanh_normal`` computes a minibatch's losses with ``agent.tensor_loss`` from rows of plain tensors (the
+    normalised inputs computed once for the batch), ``torchrl`` with ``agent.loss`` from a TensorDict minibatch: the
+    same losses, gradients and steps, bit for bit (``tests/recipes/test_goalgan_ppo_loss.py``), the first about 1.7x
+    faster (``docs/benchmarks.md``, "PPO update")."""
     batch["next", "reward"] += cfg["reward_offset"]  # the env's 1[success] - 1 becomes PPO's 1[success]
     with torch.no_grad():
         agent.advantage(batch)
     flat = batch.reshape(-1)
+    if cfg["ppo_loss"] == "torchrl":
+
+        def minibatch_losses(index: torch.Tensor) -> TensorDictBase:
+            return agent.loss(flat[index])
+
+    else:
+        with torch.no_grad():
+            policy_input = agent.policy_input(flat["observation"], flat["desired_goal"])
+        columns = [policy_input, *(flat[key] for key in ("action", "action_log_prob", "advantage", "value_target"))]
+
+        def minibatch_losses(index: torch.Tensor) -> dict[str, torch.Tensor]:
+            return agent.tensor_loss(*(column.index_select(0, index) for column in columns))
+
+    params = list(agent.loss.parameters())
     size = flat.numel() // cfg["minibatches"]
     for _ in range(cfg["epochs"]):
         for index in torch.randperm(flat.numel()).split(size):
-            losses = agent.loss(flat[index])
+            losses = minibatch_losses(index)
             total = losses["loss_objective"] + losses["loss_critic"] + losses.get("loss_entropy", 0.0)
             agent.optim.zero_grad()
             total.backward()
-            torch.nn.utils.clip_grad_norm_(agent.loss.parameters(), cfg["max_grad_norm"])
+            torch.nn.utils.clip_grad_norm_(params, cfg["max_grad_norm"])
             agent.optim.step()
     return {k: losses[k].item() for k in ("loss_objective", "loss_critic")}
 
