@@ -1,5 +1,6 @@
 """Neural-network modules and models of dcg: the target discriminator, GoalGAN's LSGAN, the pieces of HER's actor and
-critic, and the density and value models of the curricula (a goal KDE, VDS's value ensemble)."""
+critic, and the density, value and performance models of the curricula (a goal KDE, VDS's value ensemble, CURROT's
+Nadaraya-Watson regression)."""
 
 from dcg.modules.discriminator import TargetDiscriminator
 from dcg.modules.exploration import HERExploration
@@ -7,6 +8,7 @@ from dcg.modules.fixed_scale import FixedNormalScale
 from dcg.modules.her_networks import HERActor, HERCritic
 from dcg.modules.kde import GaussianKDE
 from dcg.modules.lsgan import LSGAN, discriminator_loss, generator_loss
+from dcg.modules.nadaraya_watson import NadarayaWatson
 from dcg.modules.normalizer import NormalizedInput, RunningNormalizer, normalized_input
 from dcg.modules.value_ensemble import ValueEnsemble
 
@@ -17,6 +19,7 @@ __all__ = [
     "HERActor",
     "HERCritic",
     "HERExploration",
+    "NadarayaWatson",
     "NormalizedInput",
     "RunningNormalizer",
     "TargetDiscriminator",

@@ -10,6 +10,8 @@ from dcg.proposers.checks import (
     check_nonnegative,
     goal_box,
 )
+from dcg.proposers.currot import CURROTProposer, sample_ball
+from dcg.proposers.currot_buffer import SuccessBuffer
 from dcg.proposers.cutoff import AdaptiveCutoff, cutoff_floor
 from dcg.proposers.directed import DirectedHERProposer, best_per_trajectory
 from dcg.proposers.directed_goalgan import DirectedGoalGANProposer
@@ -30,6 +32,7 @@ from dcg.proposers.nearest import NearestAchievedGoalProposer
 from dcg.proposers.omega import OMEGAProposer, omega_alpha
 from dcg.proposers.proposer import GoalProposer
 from dcg.proposers.ring_buffer import RingBuffer
+from dcg.proposers.sliced_wasserstein import sliced_wasserstein
 from dcg.proposers.target_rating import TargetRating, TargetRatingMixin, select_by_rating
 from dcg.proposers.targets import TargetGoalProposer
 from dcg.proposers.uniform import UniformGoalProposer
@@ -42,6 +45,7 @@ __all__ = [
     "TOO_HARD",
     "AdaptiveCutoff",
     "Bound",
+    "CURROTProposer",
     "DirectedGoalGANProposer",
     "DirectedHERProposer",
     "EnvGoalProposer",
@@ -54,6 +58,7 @@ __all__ = [
     "NearestAchievedGoalProposer",
     "OMEGAProposer",
     "RingBuffer",
+    "SuccessBuffer",
     "TargetGoalProposer",
     "TargetRating",
     "TargetRatingMixin",
@@ -73,5 +78,7 @@ __all__ = [
     "label_goals",
     "mega_choice",
     "omega_alpha",
+    "sample_ball",
     "select_by_rating",
+    "sliced_wasserstein",
 ]
