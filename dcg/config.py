@@ -424,7 +424,7 @@ def _check_entry(name: str, entry: Entry, value: Any) -> None:
 
 
 # -- the recipes' schemas -------------------------------------------------------------------------------------------
-HER_GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env", "mega", "omega", "vds")
+HER_GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env", "mega", "omega", "vds", "currot")
 """``recipes/her.py``'s initial-goal proposers (the ``goals`` entry; ``recipes/her.py``'s ``GOALS``)."""
 
 GOALGAN_METHODS = ("goalgan", "directed_goalgan", "targets", *UNIFORM_GOALS)
@@ -460,6 +460,13 @@ def _uniform_fits_env(key: str) -> Rule:
 def _workers_divide_n_envs(cfg: Mapping[str, Any]) -> str | None:
     if not _is_grid(cfg) and cfg["workers"] > 1 and cfg["n_envs"] % cfg["workers"]:
         return f"n_envs={cfg['n_envs']} must be a multiple of workers={cfg['workers']}"
+    return None
+
+
+def _currot_updates_fit(cfg: Mapping[str, Any]) -> str | None:
+    c = cfg["currot"]
+    if c["episodes_per_update"] >= c["particles"]:
+        return f"currot.episodes_per_update={c['episodes_per_update']} must be below currot.particles={c['particles']}"
     return None
 
 
@@ -542,9 +549,10 @@ HER_SCHEMA = Schema(
             "batch_size": _COUNT,
             "polyak": _FRACTION,
         },
+        "currot": {"particles": Int(low=2), "perf_lb": _FRACTION, "epsilon": _POSITIVE, "episodes_per_update": _COUNT},
         **_RUN,
     },
-    rules=(_needs_targets_file, _uniform_fits_env("goals"), _workers_divide_n_envs),
+    rules=(_needs_targets_file, _uniform_fits_env("goals"), _workers_divide_n_envs, _currot_updates_fit),
 )
 """The entries of ``recipes/her.py`` (``recipes/configs/her*.yaml``)."""
 

@@ -33,6 +33,13 @@ keeps the best of each episode as next cycle's initial goals. Every ``eval_every
 coverage of a whole-space and a target goal set is measured. Writes to ``out``: ``config.yaml``, ``metrics.csv``,
 ``initial_goals.pt`` (the goals each cycle's episodes started with), ``checkpoint/`` (everything needed to resume).
 
+The curricula of the literature run the same way: ``goals=mega`` / ``omega`` (Pitis et al. 2020: the rarest achieved
+goal the critic deems reachable from each env's start state; OMEGA mixes in the targets), ``goals=vds`` (Zhang et al.
+2020: uniform candidates drawn by the disagreement of a value ensemble, trained on each cycle before the agent),
+``goals=currot`` (Klink et al. 2022: particles moving from goals reached by random actions towards the targets under a
+success constraint); their entries are ``mega``, ``omega``, ``vds`` and ``currot``. MEGA, OMEGA and VDS are given the
+agent's critic or actor (``agent_functions``).
+
 The script reads top to bottom: the config, the pieces (``build_task``, ``build_proposer``, ``make_env``,
 ``build_agent``, ``build_buffer``), the checkpoint's contents, the steps of a cycle (``store``, ``update`` /
 ``train``, ``evaluate``), then ``main`` with the loop. The run folder (config, metrics rows, checkpoint, resume) is
@@ -60,6 +67,7 @@ from dcg.evaluation import coverage
 from dcg.modules import HERActor, HERCritic, HERExploration, RunningNormalizer, TargetDiscriminator
 from dcg.objectives import ForeachSoftUpdate, HERDDPGLoss
 from dcg.proposers import (
+    CURROTProposer,
     DirectedHERProposer,
     FixedGoalProposer,
     GoalProposer,
@@ -76,7 +84,7 @@ from dcg.storages import IndexSelectStorage
 from dcg.tasks import UNIFORM_GOALS, Task, make_task
 from dcg.transforms import HindsightRelabel, ResetGoal
 
-GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env", "mega", "omega", "vds")  # env: HER
+GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env", "mega", "omega", "vds", "currot")
 METRICS = [
     "cycle",
     "env_steps",
@@ -178,8 +186,41 @@ def build_vds(cfg: dict, task: Task) -> VDSProposer:
     )
 
 
+def easy_goals(cfg: dict, task: Task, n: int) -> torch.Tensor:
+    """``n`` goals reached from the start: achieved goals of ``n_envs`` random rollouts of a third of an episode.
+
+    Seeded by ``seed``; torch's global random state is left as it was.
+    """
+    with torch.no_grad(), torch.random.fork_rng(devices=[]):
+        torch.manual_seed(cfg["seed"])
+        env = task.make_base(cfg["n_envs"], cfg["seed"])
+        states = env.rollout(max(task.horizon // 3, 1))["next", "achieved_goal"].reshape(-1, task.goal_dim)
+        env.close()
+        return states[torch.randint(len(states), (n,))].clone()
+
+
+def build_currot(cfg: dict, task: Task) -> CURROTProposer:
+    """CURROT (``goals=currot``) with the ``currot`` entries: particles start at goals reached by random actions
+    (:func:`easy_goals`), move towards the training targets within the goal box."""
+    if task.low is None or task.high is None:
+        raise SystemExit(f"goals=currot needs a bounded goal space; {task.name}'s is not")
+    c = cfg["currot"]
+    return CURROTProposer(
+        task.targets,
+        easy_goals(cfg, task, c["particles"]),
+        low=task.low,
+        high=task.high,
+        perf_lb=c["perf_lb"],
+        epsilon=c["epsilon"],
+        episodes_per_update=c["episodes_per_update"],
+        seed=cfg["seed"],
+    )
+
+
 def build_proposer(cfg: dict, task: Task) -> tuple[GoalProposer, TargetDiscriminator | None]:
     """The initial-goal proposer of ``cfg["goals"]``, and Directed HER's target discriminator (else ``None``)."""
+    if cfg["goals"] == "currot":
+        return build_currot(cfg, task), None
     if cfg["goals"] in ("mega", "omega"):
         return build_mega(cfg, task), None
     if cfg["goals"] == "vds":

@@ -7,7 +7,7 @@ horizon: null           # gymnasium ids: episode length, default the env spec's 
 env_kwargs: null        # gymnasium ids: gymnasium.make kwargs of the training and evaluation envs
 uniform_env_kwargs: null  # gymnasium ids with unbounded goals: gymnasium.make kwargs of the env whose goals HER Uniform uses
 goals: directed         # directed | directed_prio | targets | l2 | uniform_box | uniform_feasible | uniform (gym ids)
-                        # | env (gym ids) | mega | omega | vds
+                        # | env (gym ids) | mega | omega | vds | currot
 seed: 0
 out: null               # default: results/her/<env>_<goals>_s<seed>
 
@@ -48,6 +48,9 @@ omega: {beta: -3.0, desired_samples: 1000}
 # VDS (Zhang et al. 2020; zzyunzhi/vds baselines/her/experiment/config.py): candidates per reset env, Q-functions in
 # the ensemble (the agent's hidden layers), their learning rate, TD steps per cycle, batch per member, target polyak
 vds: {candidates: 1000, ensemble: 3, lr: 0.001, steps: 100, batch_size: 1000, polyak: 0.95}
+# CURROT (Klink et al. 2022; psclklnk/currot's maze: 500 particles, perf_lb 0.8 on the success, 50 episodes per update;
+# epsilon 1.5 for a goal box 18 wide, here scaled to the grids' box of width 2: (sqrt(1.5) * 2 / 18)^2 = 0.0185)
+currot: {particles: 500, perf_lb: 0.8, epsilon: 0.0185, episodes_per_update: 50}
 
 # evaluation, logging, checkpoints
 eval_every: 5           # cycles

@@ -1,5 +1,5 @@
-"""recipes/her.py with the curricula of the literature (goals=mega, omega, vds): they run, checkpoint and resume
-exactly."""
+"""recipes/her.py with the curricula of the literature (goals=mega, omega, vds, currot): they run, checkpoint and
+resume exactly."""
 
 import types
 
@@ -9,8 +9,17 @@ import torch
 from tests.recipes.recipe_files import load, metrics
 from tests.recipes.test_her_recipe import TINY
 
-CURRICULA = ["mega", "omega", "vds"]
-SMALL = [*TINY, "mega.kde_samples=500", "mega.candidates=20", "vds.candidates=50", "vds.steps=3", "vds.batch_size=64"]
+CURRICULA = ["mega", "omega", "vds", "currot"]
+SMALL = [
+    *TINY,
+    "mega.kde_samples=500",
+    "mega.candidates=20",
+    "vds.candidates=50",
+    "vds.steps=3",
+    "vds.batch_size=64",
+    "currot.particles=20",
+    "currot.episodes_per_update=3",  # an update every cycle of 3 episodes
+]
 STARTS_AT_TARGETS = {"mega", "omega"}  # before anything is achieved; VDS draws from its candidates at once
 
 
@@ -34,6 +43,8 @@ def test_runs_and_resumes_exactly(tmp_path, goals):
     assert not bool((later[:, None] == task.targets).all(-1).any(-1).all())  # then goals of their own
     if goals == "vds":
         assert bool(task.layout.is_feasible(torch.cat(goals_a)).all())  # uniform feasible candidates
+    if goals == "currot":  # the first particles: goals reached by random actions, near the start
+        assert float(first.norm(dim=-1).max()) < 0.5
 
 
 def test_mega_refuses_rewards_other_than_minus_one_zero(tmp_path):
@@ -42,3 +53,10 @@ def test_mega_refuses_rewards_other_than_minus_one_zero(tmp_path):
     maze_like = types.SimpleNamespace(name="PointMaze_UMaze-v3", reward_range=(0.0, 1.0))
     with pytest.raises(SystemExit, match=r"goals=mega: MEGA's reachability cutoff is for the -1 / 0 reward"):
         her.build_mega(cfg, maze_like)
+
+
+def test_currot_needs_fewer_episodes_per_update_than_particles(tmp_path):
+    her = load("her")
+    with pytest.raises(SystemExit, match=r"currot.episodes_per_update=50 must be below currot.particles=20"):
+        her.main(["goals=currot", "currot.particles=20", f"out={tmp_path / 'run'}", *TINY])
+    assert not (tmp_path / "run").exists()
