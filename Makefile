@@ -13,7 +13,8 @@ $(VENV)/.installed: pyproject.toml
 setup: $(VENV)/.installed
 
 # The main job: Directed HER against HER Targets on CrossGrid, 2 seeds each (about 5 minutes on 2 cores), then the
-# coverage plot and the table of env steps to 50% / 90% target coverage. Finished runs are reused on a second call.
+# coverage plot and the table of env steps to 50% / 90% target coverage. The runs are Ray Tune trials on a Ray started
+# here for the sweep (recipes/sweep.py); finished runs are reused on a second call, interrupted ones resumed.
 demo: setup
 	$(PY) recipes/sweep.py env=crossgrid goals=directed,targets seeds=0-1 jobs=2 root=results/demo \
 		config=recipes/configs/her_grid.yaml cycles=50

@@ -1,31 +1,88 @@
-"""Run a recipe over methods and seeds, a few processes at a time; finished runs are skipped, interrupted ones resumed.
+"""Run a recipe over methods and seeds on Ray Tune, one trial per run; finished runs are skipped, interrupted ones
+resumed.
 
-    python recipes/sweep.py env=crossgrid goals=directed,directed_prio,targets,uniform_box seeds=0-9 jobs=2 cycles=60
-    python recipes/sweep.py recipe=her env=mazegrid goals=directed,targets seeds=0-4 root=results/her
+    python recipes/sweep.py env=crossgrid goals=directed,directed_prio,targets,uniform_box seeds=0-9 cycles=60
+    python recipes/sweep.py recipe=her env=mazegrid goals=directed,targets seeds=0-4 root=results/her jobs=2
     python recipes/sweep.py recipe=goalgan env=crossgrid method=goalgan,directed_goalgan,uniform_box seeds=0-4
+    python recipes/sweep.py address=10.0.0.1:6379 storage=/shared/dcg env=crossgrid goals=directed,targets seeds=0-9
 
-The methods are listed under the recipe's own key (``goals=`` for her, ``method=`` for goalgan). Every other
-key=value is passed to each run. A run is done when its ``metrics.csv`` has a row for the last cycle (iteration);
-a run with a checkpoint is resumed (``resume=<out>``); each run's output goes to its log file. The sweep's own
-arguments and every run's config are checked (``dcg.config``) before any folder is made: a bad one stops the sweep
-with one line, exit code 2. While runs go, every ``report_every`` seconds (default 60) a line says how many runs
-are done and each running run's latest cycle (iteration) and coverages.
+The grid is the methods, listed under the recipe's own key (``goals=`` for her, ``method=`` for goalgan), times
+``seeds=`` (``0-9``, ``0,3,5``, ``0-4,7``); every other key=value is passed to each run. Each run is one Tune trial,
+and each trial is the recipe's own run: the trial starts ``python recipes/<recipe>.py ...`` in the sweep's working
+directory (its output goes to the run folder's ``log.txt``), so the run folder ``<root>/<env>_<method>_s<seed>``,
+its ``config.yaml``, ``metrics.csv`` and checkpoints are the recipe's, and the same config and seed give the same
+``metrics.csv`` as ``python recipes/her.py``. The trial reports each row of the run's ``metrics.csv`` to Tune as the
+recipe writes it, coverages first, so Tune's status table (``verbose=1``), its result files and loggers show the
+coverages while runs go.
+
+The run folders are the sweep's state, not Tune's: a run whose newest checkpoint is at its last cycle (iteration)
+is done and skipped (the recipe writes that checkpoint after the last metrics row); a run with a checkpoint is
+resumed (``resume=<out>``, from its newest readable checkpoint; the metrics rows after it are dropped and those
+cycles run again), and any other one starts from the beginning. So an interrupted sweep (the driver killed or
+stopped with Ctrl-C, a trial's process killed, a node lost) run again with the same arguments resumes every
+unfinished run: nothing is lost past the last checkpoint, and no finished run is done again. Within a sweep, a run
+whose process fails or is killed is started again (resumed) up to ``retries`` times. The recipe process dies with
+its trial (Linux: ``PR_SET_PDEATHSIG``), so a killed sweep leaves no run going on alone. Tune's own checkpoints are
+not used: the recipe's checkpoint, in the run folder, holds everything a resume needs (the replay buffer too) and
+is written once, not copied.
+
+The sweep's own arguments:
+
+* ``recipe=her`` (or ``goalgan``), ``env=crossgrid``, the methods, ``seeds=0``, ``root=results/<recipe>``.
+* ``cpus=1``, ``gpus=0``: what each trial reserves (fractions allowed: ``cpus=0.5`` runs two per CPU; a run with
+  ``workers=4`` wants ``cpus=5``). A trial with GPUs sees them (``CUDA_VISIBLE_DEVICES``); the recipe's config decides
+  whether it uses them. A request no node can meet is refused before any trial starts.
+* ``jobs=N``: at most ``N`` runs at once (default: as many as the resources allow).
+* ``address=HOST:PORT`` (or ``auto``, or ``ray://HOST:PORT``): join a running Ray cluster (see the README); without
+  it, Ray is started on this machine for the sweep, with ``ceil(jobs * cpus)`` CPUs (all cores without ``jobs``),
+  and stopped at its end. An address that does not answer is refused before any trial starts.
+* ``storage=DIR``: a folder that every node of the cluster sees (an NFS mount, say). The run folders go under it (a
+  relative ``root`` is taken inside ``DIR``: ``DIR/results/her/...``) and so does Tune's experiment folder
+  (``DIR/_tune/``). Without it, ``root`` is relative to the working directory and Tune's folder is ``<root>/_tune/``:
+  on one machine that is all there is, but on a cluster each run folder is then written on the node that runs its
+  trial, so a run retried on another node starts over, and a later sweep cannot see the runs finished on other
+  nodes and does them again (the sweep warns of it when the cluster has more than one node and no ``storage=`` is
+  given). Every node needs the checkout and its ``.venv`` at the same path, and the sweep is started from that
+  checkout (``config=`` files and a relative ``root`` are read from there on every node).
+* ``retries=1``: how many times a failed run is started again within the sweep.
+* ``report_every=60``: seconds between the sweep's lines on the running runs (runs done, each running run's latest
+  cycle and coverages); a line is printed for each run as it ends.
+* ``verbose=1``: Tune's own output: ``0`` none, ``1`` its status table every 30 s, ``2`` each result too.
+
+The sweep's arguments and every run's config are checked (``dcg.config``), and the address and the resources, before
+any folder is made or trial started: a bad one stops the sweep with one line, exit code 2. The exit code is 1 when a
+run is not finished at the end (it failed after its retries, or the sweep was stopped), else 0.
 """
 
 import csv
+import ctypes
+import logging
+import math
+import os
+import signal
+import socket
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
+import ray
+import torch
 import yaml
+from ray import tune
 
-from dcg.checkpoint import checkpoint_folders
-from dcg.config import GOALGAN_SCHEMA, HER_SCHEMA, ConfigError, load_config, run_main
+from dcg.checkpoint import CheckpointError, checkpoint_folders, load_plain
+from dcg.config import GOALGAN_SCHEMA, HER_SCHEMA, Choice, ConfigError, Entry, Float, Int, load_config, run_main
 
 METHOD_KEY = {"her": "goals", "goalgan": "method"}  # the config entry that names the method, per recipe
 LENGTH_KEY = {"her": "cycles", "goalgan": "iterations"}  # the config entry (and metrics column) of the run length
 SCHEMA = {"her": HER_SCHEMA, "goalgan": GOALGAN_SCHEMA}
+POLL_S = 1.0  # how often a trial looks for new rows in its run's metrics.csv
+PR_SET_PDEATHSIG = 1  # prctl(2): the signal a process gets when the thread that started it ends
+
+logger = logging.getLogger("sweep")
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -39,96 +96,457 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
+def checkpoint_step(out: Path, step: str = "cycle") -> int:
+    """The ``step`` count (cycle, iteration) of the run's newest checkpoint; 0 without one, or when it cannot be read
+    (a resume then falls back on an older one)."""
+    folders = checkpoint_folders(out)
+    if not folders:
+        return 0
+    try:
+        state = load_plain(folders[0] / "state.pt", map_location="cpu")
+    except CheckpointError:
+        return 0
+    value = state.get(step) if isinstance(state, dict) else None
+    return value if isinstance(value, int) and not isinstance(value, bool) else 0
+
+
 def run_is_done(out: Path, length: int | None, key: str = "cycles") -> bool:
-    """Whether the run's metrics reach ``length`` (default: the ``key`` entry of the run's own config.yaml)."""
-    path, config = out / "metrics.csv", out / "config.yaml"
-    if not path.exists() or not config.exists():
+    """Whether the run's newest checkpoint reaches ``length`` (default: the ``key`` entry of the run's config.yaml).
+
+    The recipes write their last checkpoint after the last metrics row and history files: a run killed in between
+    has the row but not the checkpoint, and is not done (a resume runs its last cycles again).
+    """
+    if not (out / "config.yaml").exists():
         return False
-    length = length if length is not None else yaml.safe_load(config.read_text())[key]
-    rows = list(csv.DictReader(path.open()))
-    return bool(rows) and int(rows[-1][key.rstrip("s")]) >= length
+    length = length if length is not None else yaml.safe_load((out / "config.yaml").read_text())[key]
+    return checkpoint_step(out, key.rstrip("s")) >= length
 
 
-def main(argv: list[str]) -> None:
+# -- what a trial runs -----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Run:
+    """One run of the sweep: its folder and the recipe's arguments to start it.
+
+    Attributes:
+        out (str): the run folder, relative to the sweep's working directory or absolute.
+        start (tuple of str): the recipe's arguments for a run from the beginning.
+        extra (tuple of str): the sweep's other ``key=value`` arguments, which a resume gets too.
+        length (int or None): the run's length when the sweep sets it, else ``None`` (its ``config.yaml``'s).
+    """
+
+    out: str
+    start: tuple[str, ...]
+    extra: tuple[str, ...]
+    length: int | None
+
+    @property
+    def name(self) -> str:
+        return Path(self.out).name
+
+    def argv(self, cwd: Path) -> list[str]:
+        """The recipe's arguments now: a resume if the run folder has a checkpoint, else a start."""
+        if checkpoint_folders(cwd / self.out):
+            return [f"resume={self.out}", "progress=false", *self.extra]
+        return list(self.start)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """What every trial needs: the recipe script, the working directory and the runs by name."""
+
+    recipe: str
+    cwd: str
+    length_key: str
+    runs: dict[str, Run]
+
+
+def as_result(row: dict[str, str]) -> dict[str, int | float | str]:
+    """A metrics.csv row as a Tune result: numbers parsed, empty entries left out, the coverages first (Tune's status
+    table shows a result's first four entries)."""
+    result = {}
+    for key in sorted(row, key=lambda k: not k.startswith("coverage_")):  # stable: the others keep their order
+        value = row[key]
+        if value in ("", None):
+            continue
+        try:
+            result[key] = int(value)
+        except ValueError:
+            try:
+                result[key] = float(value)
+            except ValueError:
+                result[key] = value
+    return result
+
+
+class MetricsTail:
+    """The rows that a run's process writes to its ``metrics.csv``, each once, as they are written.
+
+    A recipe writes ``metrics.csv`` anew when it starts (the header) or resumes (the rows up to its checkpoint: those
+    past it are dropped), then appends a row per evaluation. With ``skip_existing``, the file found before the process
+    started is not read (some of its rows may be about to be dropped): the rows are read once it has been replaced.
+    Only complete rows (ended by a newline) are read.
+
+    Args:
+        path (Path): the run's ``metrics.csv``.
+
+    Keyword Args:
+        skip_existing (bool): wait for the file to be replaced. Default ``True``.
+    """
+
+    def __init__(self, path: Path, *, skip_existing: bool = True) -> None:
+        self.path = path
+        self._old = None
+        if skip_existing and path.exists():
+            self._old = path.stat().st_ino
+        self._count = 0
+
+    def rows(self) -> list[dict[str, int | float | str]]:
+        """The rows written since the last call, as Tune results (:func:`as_result`)."""
+        try:
+            if self._old is not None and self.path.stat().st_ino == self._old:
+                return []
+            text = self.path.read_text()
+        except FileNotFoundError:
+            return []
+        self._old = None
+        rows = list(csv.DictReader(text.split("\n")[:-1]))  # the piece after the last newline is not a whole row
+        new, self._count = rows[self._count :], len(rows)
+        return [as_result(row) for row in new]
+
+
+def run_trial(config: dict[str, Any], sweep: Sweep) -> None:
+    """A Tune trial: the recipe's run of ``config["run"]``, to its end, its metrics rows reported as they are written.
+
+    Raises:
+        RuntimeError: if the checkout is not on this node, or the recipe process fails (or is killed).
+    """
+    run, cwd = sweep.runs[config["run"]], Path(sweep.cwd)
+    if not cwd.is_dir() or not Path(sweep.recipe).is_file():
+        raise RuntimeError(
+            f"{sweep.recipe} (run in {cwd}) is missing on node {socket.gethostname()}: every node needs the checkout "
+            "at the same path"
+        )
+    out = cwd / run.out
+    if run_is_done(out, run.length, sweep.length_key):  # it ended as its process was killed: nothing left to do
+        for row in MetricsTail(out / "metrics.csv", skip_existing=False).rows():
+            tune.report(row)
+        return
+    tail = MetricsTail(out / "metrics.csv")
+    out.mkdir(parents=True, exist_ok=True)
+    die_with_trial = None
+    if sys.platform.startswith("linux"):
+        prctl = ctypes.CDLL(None).prctl
+        die_with_trial = lambda: prctl(PR_SET_PDEATHSIG, signal.SIGKILL)  # this thread waits for it to end
+    with (out / "log.txt").open("a") as log:
+        proc = subprocess.Popen(
+            [sys.executable, sweep.recipe, *run.argv(cwd)],
+            cwd=cwd,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            preexec_fn=die_with_trial,
+        )
+    while True:
+        try:
+            proc.wait(timeout=POLL_S)
+        except subprocess.TimeoutExpired:
+            pass
+        for row in tail.rows():
+            tune.report(row)
+        if proc.returncode is not None:
+            break
+    if proc.returncode != 0:
+        raise RuntimeError(f"{run.out}: the recipe exited with code {proc.returncode}; its output: {out / 'log.txt'}")
+
+
+def _trial_name(trial: Any) -> str:
+    return trial.config["run"]
+
+
+# -- the driver ------------------------------------------------------------------------------------------------------
+def describe(name: str, result: dict[str, Any] | None) -> str:
+    """A running run's latest result in a few words (its name alone before the first one)."""
+    if not result:
+        return f"{name} starting"
+    step = "cycle" if "cycle" in result else "iteration"
+    coverages = ", ".join(f"{k[9:]} {v:.2f}" for k, v in result.items() if k.startswith("coverage_"))
+    return f"{name} {step} {result.get(step, '?')} ({coverages})"
+
+
+class SweepLines(tune.Callback):
+    """The sweep's own lines: one per run as it ends, and every ``report_every`` s the running runs' latest results.
+
+    Args:
+        outs (dict of str to str): each run's folder, by run name.
+        report_every (float): seconds between the lines on the running runs.
+    """
+
+    def __init__(self, outs: dict[str, str], report_every: float) -> None:
+        self.outs, self.report_every = outs, report_every
+        self.finished, self.failed, self.last_report = 0, 0, time.time()
+        self.started: dict[str, float] = {}
+        self.latest: dict[str, dict[str, Any]] = {}
+
+    def on_trial_start(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
+        self.started.setdefault(trial.config["run"], time.time())
+
+    def on_trial_result(self, iteration: int, trials: list, trial: Any, result: dict, **info: Any) -> None:
+        self.latest[trial.config["run"]] = result
+
+    def _ended(self, trial: Any, status: str) -> None:
+        name = trial.config["run"]
+        self.finished += 1
+        seconds = time.time() - self.started.get(name, time.time())
+        print(f"[{self.finished}/{len(self.outs)}] {self.outs[name]}: {status} in {seconds:.0f} s", flush=True)
+
+    def on_trial_complete(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
+        self._ended(trial, "done")
+
+    def on_trial_error(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
+        self.failed += 1
+        self._ended(trial, f"FAILED, see {Path(self.outs[trial.config['run']]) / 'log.txt'}")
+
+    def on_trial_recover(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
+        name = trial.config["run"]
+        print(f"{self.outs[name]}: failed, started again (it resumes from its checkpoint)", flush=True)
+
+    def on_step_end(self, iteration: int, trials: list, **info: Any) -> None:
+        running = [t.config["run"] for t in trials if t.status == "RUNNING"]
+        if running and time.time() - self.last_report >= self.report_every:
+            self.last_report = time.time()
+            lines = "; ".join(describe(name, self.latest.get(name)) for name in running)
+            print(f"[{self.finished}/{len(self.outs)}] running: {lines}", flush=True)
+
+
+def _option(args: dict[str, str], key: str, entry: Entry, default: Any) -> Any:
+    """The sweep argument ``key`` (parsed as YAML, checked by ``entry``), or ``default`` when it is not given."""
+    if key not in args:
+        return default
+    text = args.pop(key)
+    value = yaml.safe_load(text) if text else None
+    if entry.problem(value) is not None:
+        raise ConfigError(f"{key}={text!r}: expected {entry.expected()}")
+    return value
+
+
+def connect(address: str | None, num_cpus: int | None) -> None:
+    """Joins the Ray cluster at ``address``, or starts Ray on this machine (``num_cpus`` CPUs) without one.
+
+    The runs' output is in their ``log.txt``: the Ray workers' is not shown (``log_to_driver=False``).
+
+    Raises:
+        ConfigError: if the address is malformed, nothing answers there, or Ray cannot join it.
+    """
+    if address is None:
+        try:
+            ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
+        except Exception as error:  # Ray waits 30 s for its processes: a machine busy with other work may miss it
+            logger.warning("Ray did not start (%s); trying once more", error)
+            ray.shutdown()
+            ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
+        return
+    if address != "auto":
+        host, _, port = address.removeprefix("ray://").rpartition(":")
+        if not host or not port.isdigit():
+            raise ConfigError(
+                f"address={address!r}: expected the HOST:PORT of a Ray cluster's head (`ray start --head` prints it), "
+                "ray://HOST:PORT or auto"
+            )
+        try:
+            socket.create_connection((host, int(port)), timeout=5).close()
+        except OSError as error:
+            raise ConfigError(
+                f"address={address!r}: no Ray cluster answers at {host}:{port} ({error.strerror or error}); start one "
+                "with `ray start --head`, or leave address= out to start Ray on this machine"
+            ) from None
+    try:
+        ray.init(address=address, log_to_driver=False)
+    except Exception as error:  # ConnectionError (no cluster), RuntimeError / AuthenticationError (its token), ...
+        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        hint = "" if "token" not in message.lower() else " (a cluster with token authentication: RAY_AUTH_MODE=token)"
+        raise ConfigError(f"address={address!r}: Ray cannot join the cluster there: {message}{hint}") from None
+
+
+def check_resources(cpus: float, gpus: float, nodes: list[dict[str, float]]) -> None:
+    """Refuses a trial's ``cpus`` or ``gpus`` that no node (its resources: ``{"CPU": 2, "GPU": 0}``) has."""
+    for key, want, name in (("CPU", cpus, "cpus"), ("GPU", gpus, "gpus")):
+        most = max((node.get(key, 0) for node in nodes), default=0)
+        if want > most:
+            where = "one node of the cluster" if len(nodes) > 1 else "this machine" if len(nodes) else "a node"
+            raise ConfigError(f"{name}={want:g}: expected at most the {key}s of {where} ({most:g})")
+
+
+def cluster_nodes() -> list[dict[str, float]]:
+    """The resources of each live node of the cluster Ray is connected to."""
+    return [node["Resources"] for node in ray.nodes() if node.get("Alive")]
+
+
+@dataclass(frozen=True)
+class Options:
+    """The sweep's own arguments (see the module's docstring); ``extra`` holds the others, passed to every run."""
+
+    recipe: str
+    env: str
+    methods: tuple[str, ...]
+    seeds: tuple[int, ...]
+    root: Path
+    jobs: int | None
+    cpus: float
+    gpus: float
+    retries: int
+    report_every: int
+    verbose: int
+    address: str | None
+    storage: str | None
+    extra: dict[str, str]
+
+
+def parse_options(argv: list[str]) -> Options:
+    """The sweep's arguments, each checked; the rest are the runs' ``key=value`` arguments.
+
+    Raises:
+        ConfigError: for an argument that is not ``key=value`` or a value that the sweep does not take.
+    """
     args = {}
     for arg in argv:
         if "=" not in arg:
             raise ConfigError(f"arguments are key=value, got {arg!r}")
         key, value = arg.split("=", 1)
         args[key] = value
-    name = args.pop("recipe", "her")
-    if name not in METHOD_KEY:
-        raise ConfigError(f"recipe={name!r}: expected one of {tuple(METHOD_KEY)}")
-    recipe = Path(__file__).parent / f"{name}.py"
-    method_key, length_key = METHOD_KEY[name], LENGTH_KEY[name]
+    recipe = args.pop("recipe", "her")
+    if recipe not in METHOD_KEY:
+        raise ConfigError(f"recipe={recipe!r}: expected one of {tuple(METHOD_KEY)}")
     env = args.pop("env", "crossgrid")
-    methods = args.pop(method_key, "directed,targets" if name == "her" else "goalgan").split(",")
+    methods = args.pop(METHOD_KEY[recipe], "directed,targets" if recipe == "her" else "goalgan").split(",")
     seeds = parse_seeds(args.pop("seeds", "0"))
-    jobs = args.pop("jobs", "2")
-    if not jobs.isdigit() or int(jobs) < 1:
-        raise ConfigError(f"jobs={jobs!r}: expected an int >= 1")
-    jobs = int(jobs)
-    root = Path(args.pop("root", f"results/{recipe.stem}"))
-    report_every = args.pop("report_every", "60")
-    if not report_every.isdigit() or int(report_every) < 1:
-        raise ConfigError(f"report_every={report_every!r}: expected an int >= 1 (seconds)")
-    report_every = int(report_every)
-    extra = [f"{k}={v}" for k, v in args.items()]
+    jobs = _option(args, "jobs", Int(low=1), None)
+    cpus = _option(args, "cpus", Float(low=0, low_open=True), 1)
+    gpus = _option(args, "gpus", Float(low=0), 0)
+    retries = _option(args, "retries", Int(low=0), 1)
+    report_every = _option(args, "report_every", Int(low=1), 60)
+    verbose = _option(args, "verbose", Choice((0, 1, 2)), 1)
+    address = args.pop("address", None) or None
+    storage = args.pop("storage", None)
+    if storage is not None and not Path(storage).is_dir():
+        raise ConfigError(
+            f"storage={storage!r}: expected a folder that every node of the cluster sees (no such folder)"
+        )
+    root = Path(args.pop("root", f"results/{recipe}"))
+    if storage is not None:
+        root = Path(storage).absolute() / root  # an absolute root stays as it is
+    return Options(
+        recipe=recipe,
+        env=env,
+        methods=tuple(methods),
+        seeds=tuple(seeds),
+        root=root,
+        jobs=jobs,
+        cpus=cpus,
+        gpus=gpus,
+        retries=retries,
+        report_every=report_every,
+        verbose=verbose,
+        address=address,
+        storage=storage,
+        extra=args,
+    )
 
-    # every run's config is checked before any folder is made (and the length comes from it)
-    default = Path(__file__).parent / "configs" / f"{name}.yaml"
-    queue, done = [], 0
-    for seed in seeds:
-        for method in methods:
-            out = root / f"{env}_{method}_s{seed}"
-            if checkpoint_folders(out):
-                run_args = [f"resume={out}", "progress=false", *extra]
-            else:
-                run_args = [f"env={env}", f"{method_key}={method}", f"seed={seed}", f"out={out}", "progress=false"]
-                run_args += extra
+
+def plan_runs(options: Options) -> tuple[dict[str, Run], int]:
+    """The runs left to do, by name, and how many are done already; every run's config is checked first.
+
+    Raises:
+        ConfigError: for a run whose config the recipe would refuse (its name first).
+    """
+    name, extra = options.recipe, tuple(f"{k}={v}" for k, v in options.extra.items())
+    method_key, length_key = METHOD_KEY[name], LENGTH_KEY[name]
+    default = Path(__file__).resolve().parent / "configs" / f"{name}.yaml"
+    runs, done = {}, 0
+    for seed in options.seeds:
+        for method in options.methods:
+            out = options.root / f"{options.env}_{method}_s{seed}"
+            start = (f"env={options.env}", f"{method_key}={method}", f"seed={seed}", f"out={out}", "progress=false")
+            start += extra
+            run_args = [f"resume={out}", "progress=false", *extra] if checkpoint_folders(out) else list(start)
             try:
                 cfg = load_config(run_args, default, SCHEMA[name])
             except ConfigError as error:
                 raise ConfigError(f"{out.name}: {error}") from None
-            if run_is_done(out, cfg[length_key] if length_key in args else None, length_key):
+            length = cfg[length_key] if length_key in options.extra else None
+            if run_is_done(out, length, length_key):
                 done += 1
                 continue
-            queue.append((out, [sys.executable, str(recipe), *run_args]))
-    total = len(queue)
-    print(f"{total} runs to do ({done} already done)", flush=True)
-    running: list[tuple[Path, subprocess.Popen, float]] = []
-    failed, finished, last_report = 0, 0, time.time()
-    while queue or running:
-        while queue and len(running) < jobs:
-            out, cmd = queue.pop(0)
-            out.mkdir(parents=True, exist_ok=True)
-            log = (out / "log.txt").open("a")
-            running.append((out, subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), time.time()))
-        time.sleep(2)
-        for item in list(running):
-            out, proc, started = item
-            if proc.poll() is not None:
-                running.remove(item)
-                status = "done" if proc.returncode == 0 else f"FAILED ({proc.returncode}), see {out / 'log.txt'}"
-                failed += proc.returncode != 0
-                finished += 1
-                print(f"[{finished}/{total}] {out}: {status} in {time.time() - started:.0f} s", flush=True)
-        if running and time.time() - last_report >= report_every:
-            last_report = time.time()
-            print(f"[{finished}/{total}] running: " + "; ".join(progress(out) for out, _, _ in running), flush=True)
-    sys.exit(1 if failed else 0)
+            runs[out.name] = Run(out=str(out), start=start, extra=extra, length=length)
+    return runs, done
 
 
-def progress(out: Path) -> str:
-    """A running run's latest row of metrics.csv, in a few words (its name alone before the first row)."""
-    path = out / "metrics.csv"
-    rows = list(csv.DictReader(path.open())) if path.exists() else []
-    if not rows:
-        return f"{out.name} starting"
-    last = rows[-1]
-    step = "cycle" if "cycle" in last else "iteration"
-    coverages = ", ".join(f"{k[9:]} {float(v):.2f}" for k, v in last.items() if k.startswith("coverage_") and v)
-    return f"{out.name} {step} {last[step]} ({coverages})"
+def start_ray(options: Options) -> None:
+    """Starts Ray here or joins the cluster at ``options.address``, after checking that a trial's resources fit.
+
+    Raises:
+        ConfigError: for an address where no cluster answers, or resources that no node has.
+    """
+    if options.address is None:  # Ray started here: checked before it starts
+        num_cpus = math.ceil(options.jobs * options.cpus) if options.jobs is not None else os.cpu_count()
+        check_resources(options.cpus, options.gpus, [{"CPU": num_cpus, "GPU": torch.cuda.device_count()}])
+        connect(None, num_cpus)
+        return
+    connect(options.address, None)
+    nodes = cluster_nodes()
+    check_resources(options.cpus, options.gpus, nodes)
+    if len(nodes) > 1 and options.storage is None:
+        logger.warning(
+            "the cluster has %d nodes and no storage= was given: each run folder is written under %s on the node "
+            "that runs it; unless every node sees that folder, give storage=<a folder every node sees>, or resumed "
+            "runs may start over and finished runs be done again",
+            len(nodes),
+            options.root.absolute(),
+        )
+
+
+def tune_runs(options: Options, runs: dict[str, Run]) -> None:
+    """Runs ``runs`` as Tune trials, one per run, to their end (or the sweep's interruption)."""
+    sweep = Sweep(
+        recipe=str(Path(__file__).resolve().parent / f"{options.recipe}.py"),
+        cwd=os.getcwd(),
+        length_key=LENGTH_KEY[options.recipe],
+        runs=runs,
+    )
+    storage = Path(options.storage).absolute() if options.storage is not None else options.root.absolute()
+    tuner = tune.Tuner(
+        tune.with_resources(tune.with_parameters(run_trial, sweep=sweep), {"cpu": options.cpus, "gpu": options.gpus}),
+        param_space={"run": tune.grid_search(list(runs))},
+        tune_config=tune.TuneConfig(
+            max_concurrent_trials=options.jobs,
+            trial_name_creator=_trial_name,
+            trial_dirname_creator=_trial_name,
+            reuse_actors=True,  # a Ray worker runs trial after trial: its start and imports are paid once
+        ),
+        run_config=tune.RunConfig(
+            name=f"sweep-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}",
+            storage_path=str(storage / "_tune"),
+            failure_config=tune.FailureConfig(max_failures=options.retries),
+            callbacks=[SweepLines({key: run.out for key, run in runs.items()}, options.report_every)],
+            verbose=options.verbose,
+        ),
+    )
+    tuner.fit()
+
+
+def main(argv: list[str]) -> None:
+    options = parse_options(argv)
+    runs, done = plan_runs(options)
+    if not runs:
+        print(f"0 runs to do ({done} already done)", flush=True)
+        return
+    start_ray(options)
+    print(f"{len(runs)} runs to do ({done} already done)", flush=True)
+    tune_runs(options, runs)
+    ray.shutdown()
+    length_key = LENGTH_KEY[options.recipe]
+    unfinished = [run.out for run in runs.values() if not run_is_done(Path(run.out), run.length, length_key)]
+    if unfinished:  # failed after its retries, or the sweep was stopped (Ctrl-C)
+        print(f"{len(unfinished)} runs not finished ({', '.join(unfinished)}): the same command resumes them")
+        sys.exit(1)
 
 
 if __name__ == "__main__":

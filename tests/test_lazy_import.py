@@ -1,4 +1,4 @@
-"""``import dcg`` registers the gymnasium ids and imports nothing heavy (no torch, TorchRL or MuJoCo)."""
+"""``import dcg`` registers the gymnasium ids and imports nothing heavy (no torch, TorchRL, MuJoCo or Ray)."""
 
 import os
 import subprocess
@@ -7,7 +7,7 @@ import sys
 CHECK = """
 import sys, gymnasium, dcg
 assert "dcg/CrossGrid-v0" in gymnasium.registry and "dcg/HandReachThumbsUp-v0" in gymnasium.registry
-heavy = [m for m in ("mujoco", "torch", "torchrl", "gymnasium_robotics", "matplotlib") if m in sys.modules]
+heavy = [m for m in ("mujoco", "torch", "torchrl", "gymnasium_robotics", "matplotlib", "ray") if m in sys.modules]
 assert not heavy, heavy
 import dcg.envs  # the package too: its names are imported on first use
 assert "torchrl" not in sys.modules and "mujoco" not in sys.modules
