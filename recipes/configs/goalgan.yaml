@@ -1,5 +1,6 @@
-# PPO with GoalGAN, Directed GoalGAN or uniform goals (thesis section 4.1). Thesis defaults; any entry can be
-# overridden on the command line: python recipes/goalgan.py method=directed_goalgan env=mazegrid iterations=30
+# PPO with GoalGAN, Directed GoalGAN or uniform goals (thesis section 4.1). Thesis defaults but the GAN's training
+# length (the reference's). Any entry can be overridden on the command line:
+#   python recipes/goalgan.py method=directed_goalgan env=mazegrid iterations=30
 env: crossgrid          # crossgrid | mazegrid | (uniform, targets only) a gymnasium GoalEnv id, with targets_file
 targets_file: null      # gymnasium ids: torch file of a [m, goal_dim] tensor or {train: ..., validation: ...}
 method: goalgan         # goalgan | directed_goalgan | uniform_box | uniform_feasible | targets | uniform (gym ids)
@@ -15,7 +16,9 @@ r_min: 0.1              # success rate <= r_min: too hard; >= r_max: mastered; i
 r_max: 0.9
 noise_std: 0.1          # Gaussian noise on generated goals, in half-widths of the goal box (published 0.5 of 5)
 min_distance: 0.06      # goal buffer's minimum distance, in half-widths (published 0.3 of 5)
-gan: {iterations: 3000, batch_size: 32, pretrain_iterations: 3000, disc_slope: 0.2}   # reference: 300, 64, 300, 0.1
+gan: {iterations: 300, batch_size: 64, pretrain_iterations: 300, disc_slope: 0.2}  # reference: 300, 64, 300, 0.1
+                        # (the thesis: 3000 of 32; on MazeGrid 4 of 5 seeds reached the target with 300 x 64, 2 of 5
+                        # with 3000 x 32 in 30 iterations: docs/results.md)
 pretrain_rollouts: 100  # rollouts from the start whose states pretrain the GAN (and discriminator)
 pretrain_steps: 50      # steps of each (the reference: about 10,000 states of horizon-length rollouts)
 pretrain_policy: random # random actions | policy: the initial policy towards uniform box goals (the reference)

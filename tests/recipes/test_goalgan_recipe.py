@@ -16,6 +16,7 @@ TINY = [
     "minibatches=2",
     "gan.iterations=10",
     "gan.pretrain_iterations=10",
+    "gan.batch_size=32",
     "pretrain_rollouts=4",
     "pretrain_steps=10",
     "discriminator.steps=5",
