@@ -164,9 +164,12 @@ def test_schema_checks_nested_entries_and_rules():
 SCHEMAS = {"her": HER_SCHEMA, "goalgan": GOALGAN_SCHEMA}
 
 
+KWARGS_ENTRIES = ("uniform_env_kwargs", "env_kwargs")  # mappings of keyword arguments: one entry each, not a group
+
+
 def _flat(cfg: dict) -> set[str]:
-    return {f"{k}.{sub}" for k, v in cfg.items() if isinstance(v, dict) and k != "uniform_env_kwargs" for sub in v} | {
-        k for k, v in cfg.items() if not isinstance(v, dict) or k == "uniform_env_kwargs"
+    return {f"{k}.{sub}" for k, v in cfg.items() if isinstance(v, dict) and k not in KWARGS_ENTRIES for sub in v} | {
+        k for k, v in cfg.items() if not isinstance(v, dict) or k in KWARGS_ENTRIES
     }
 
 
