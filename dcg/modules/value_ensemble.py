@@ -22,6 +22,7 @@ import torch
 from torch import nn
 from torchrl.modules import MLP
 
+from dcg._compat import foreach_lerp_
 from dcg.modules.normalizer import RunningNormalizer
 
 __all__ = ["ValueEnsemble"]
@@ -163,9 +164,7 @@ class ValueEnsemble(nn.Module):
     def update_targets(self) -> None:
         """``target = polyak * target + (1 - polyak) * online`` for every member."""
         with torch.no_grad():
-            for member, target in zip(self.members, self.targets, strict=True):
-                for p, q in zip(member.parameters(), target.parameters(), strict=True):
-                    q.lerp_(p, 1 - self.polyak)
+            foreach_lerp_(list(self.targets.parameters()), list(self.members.parameters()), 1 - self.polyak)
 
     # -- checkpointing ------------------------------------------------------------------------------------------
     def state_dict(self, *args: Any, **kwargs: Any) -> dict[str, Any]:  # type: ignore[override]

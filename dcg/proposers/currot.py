@@ -251,14 +251,15 @@ class CURROTProposer(GoalProposer):
             raise KeyError(f"{who}.observe: the batch has no {self.goal_key!r} entry (the episodes' goals).")
         goals = check_goals(goals, f"batch[{self.goal_key!r}]", goal_dim=self.goal_dim, allow_empty=True, leading=True)
         goals = goals.reshape(-1, self.goal_dim).cpu().double()[first]
-        for goal, succeeded in zip(goals, success.double(), strict=True):  # one episode at a time, as the reference
-            self.pending_contexts = torch.cat([self.pending_contexts, goal[None]])
-            self.pending_returns = torch.cat([self.pending_returns, succeeded[None]])
-            if self.pending_returns.shape[0] >= self.episodes_per_update:
-                contexts, returns = self.pending_contexts, self.pending_returns
-                self.pending_contexts = self.pending_contexts[:0]
-                self.pending_returns = self.pending_returns[:0]
-                self._update(contexts, returns)
+        pending_contexts = torch.cat([self.pending_contexts, goals])
+        pending_returns = torch.cat([self.pending_returns, success.double()])
+        k = self.episodes_per_update
+        while pending_returns.shape[0] >= k:  # an update every k episodes, in episode order, as the reference
+            contexts, returns = pending_contexts[:k], pending_returns[:k]
+            pending_contexts, pending_returns = pending_contexts[k:], pending_returns[k:]
+            self.pending_contexts, self.pending_returns = pending_contexts, pending_returns
+            self._update(contexts, returns)
+        self.pending_contexts, self.pending_returns = pending_contexts, pending_returns
 
     def _draw_targets(self, n: int) -> torch.Tensor:
         return self.targets[torch.randint(self.num_targets, (n,), generator=self.generator)]
