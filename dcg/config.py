@@ -564,6 +564,8 @@ GOALGAN_SCHEMA = Schema(
         "seed": Int(low=0),
         "out": Folder(optional=True),
         "iterations": _COUNT,
+        "stop_on_plateau": Int(low=1, optional=True),
+        "plateau_tolerance": _NON_NEGATIVE,
         "goals_per_iteration": _COUNT,
         "trials": _COUNT,
         "new_fraction": _FRACTION,

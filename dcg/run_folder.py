@@ -372,6 +372,20 @@ class RunFolder:
                 if isinstance(value, float):
                     self._logger.log_scalar(key, value, step=row[self.step] if step is None else step)
 
+    def rows(self, columns: Sequence[str]) -> list[list[float]]:
+        """The values of ``columns`` in each row of ``metrics.csv`` so far (after a resume: up to its checkpoint).
+
+        Examples:
+            >>> import tempfile, pathlib
+            >>> out = pathlib.Path(tempfile.mkdtemp()) / "run"
+            >>> run = RunFolder.start({"out": str(out), "resume": None, "seed": 0}, ["cycle", "loss"], step="cycle")
+            >>> run.log({"cycle": 1, "loss": 0.5})
+            >>> run.rows(["cycle", "loss"])
+            [[1.0, 0.5]]
+        """
+        with (self.path / "metrics.csv").open(newline="") as f:
+            return [[float(row[c]) for c in columns] for row in csv.DictReader(f)]
+
     def save_checkpoint(
         self, state: Mapping[str, Any], *, buffer: Any = None, files: Mapping[str, Any] | None = None
     ) -> None:

@@ -25,6 +25,7 @@ from scipy import stats
 from dcg.checkpoint import checkpoint_folders, load_plain
 from dcg.modules import TargetDiscriminator
 from dcg.plotting import MIN_SEEDS_FOR_CI, mean_ci, steps_to_threshold, summarise_seeds
+from dcg.stopping import carry_past_stop
 
 __all__ = [
     "Comparison",
@@ -53,6 +54,7 @@ def load_runs(
     *,
     max_steps: float = float("inf"),
     order: Sequence[str] = (),
+    fill_stopped: bool = True,
 ) -> Runs:
     """Every ``<root>/<env>_<method>_s<seed>/metrics.csv``, as float tensors of ``columns``, grouped by method.
 
@@ -64,6 +66,9 @@ def load_runs(
     Keyword Args:
         max_steps (float): rows beyond this many env steps are left out. Default: all.
         order (sequence of str): the methods listed first, in this order (others follow, sorted).
+        fill_stopped (bool): a run that stopped on a plateau (``recipes/goalgan.py``'s ``stop_on_plateau``, see
+            :mod:`dcg.stopping`) gets its last evaluation carried to its configured length, one row per evaluation
+            it skipped, so that it counts as complete. Default: ``True``.
 
     Returns:
         ``runs[method]`` = list over seeds (in seed-name order) of ``{column: tensor}``.
@@ -82,7 +87,10 @@ def load_runs(
         match = re.fullmatch(rf"{re.escape(Path(env).name)}_(.+)_s(\d+)", path.parent.name)
         if not match:
             continue
-        rows = [r for r in csv.DictReader(path.open()) if float(r["env_steps"]) <= max_steps]
+        rows = list(csv.DictReader(path.open()))
+        if fill_stopped:
+            rows = carry_past_stop(rows, path.parent)
+        rows = [r for r in rows if float(r["env_steps"]) <= max_steps]
         if rows:
             runs[match.group(1)].append({k: torch.tensor([float(r[k] or "nan") for r in rows]) for k in columns})
 

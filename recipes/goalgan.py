@@ -24,6 +24,9 @@ set; Directed GoalGAN also retrains its target discriminator. Every ``eval_every
 coverage of a whole-space and a target goal set is measured. Writes to ``out``: ``config.yaml``, ``metrics.csv``
 (coverage, labels, losses and the seconds spent collecting, in PPO, in the GAN and evaluating), ``goals.pt`` (each
 iteration's labelled goals, for the goal-development pictures of ``recipes/plot_goalgan.py``) and ``checkpoint/``.
+With ``stop_on_plateau=<n>`` a run stops before ``iterations`` once both coverages stayed within ``plateau_tolerance``
+for ``n`` iterations (``dcg.stopping``): it writes its checkpoint and ``stopped.yaml``, a resume of it does nothing
+unless given ``stop_on_plateau=null``, and ``dcg.runs.load_runs`` carries its last evaluation to ``iterations``.
 
 The script reads top to bottom: the config, the pieces (``build_task``, ``build_proposer``, ``make_env``,
 ``build_agent``), the checkpoint's contents, PPO on a batch (``ppo_update``), ``evaluate`` and the curriculum's
@@ -40,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+import yaml
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import AddStateIndependentNormalScale, TensorDictModule, TensorDictSequential
 from torchrl.collectors import Collector
@@ -64,8 +68,11 @@ from dcg.proposers import (
     TargetGoalProposer,
 )
 from dcg.run_folder import RunFolder
+from dcg.stopping import STOPPED_FILE, plateau_reached
 from dcg.tasks import UNIFORM_GOALS, Task, make_task
 from dcg.transforms import ResetGoal
+
+logger = logging.getLogger(__name__)
 
 METHODS = ("goalgan", "directed_goalgan", "targets", *UNIFORM_GOALS)
 METRICS = [
@@ -373,6 +380,14 @@ def curriculum_metrics(iteration_data: TensorDictBase, proposer: GoalProposer, l
 def main(argv: list[str]) -> dict:
     cfg = load_goalgan_config(argv)
     run = RunFolder.start(cfg, METRICS, step="iteration", length="iterations")  # config.yaml or checkpoint; seeds
+    if (run.path / STOPPED_FILE).exists():
+        if cfg["stop_on_plateau"] is not None:
+            logger.info(
+                "%s stopped on a plateau at iteration %d already (stop_on_plateau=null goes on)", run.path, run.done
+            )
+            run.close()
+            return {}
+        (run.path / STOPPED_FILE).unlink()  # asked to go on past the plateau
 
     task = build_task(cfg)
     proposer = build_proposer(cfg, task)
@@ -396,6 +411,8 @@ def main(argv: list[str]) -> dict:
     bar = tqdm(total=cfg["iterations"], initial=run.done, disable=not cfg["progress"], desc=run.path.name)
     t0 = time.perf_counter() - wall
     iteration, metrics, batches, times = run.done, {}, [], dict.fromkeys(("collect", "ppo", "gan", "eval"), 0.0)
+    evaluations = run.rows(("iteration", "coverage_target", "coverage_space"))  # for stop_on_plateau
+    stopped = False
     tick = time.perf_counter()
     for data in collector:
         times["collect"] += time.perf_counter() - tick
@@ -447,11 +464,23 @@ def main(argv: list[str]) -> dict:
             }
             run.log(metrics, step=env_steps)
             bar.set_postfix({k[9:]: f"{v:.2f}" for k, v in metrics.items() if k.startswith("coverage_")})
+            evaluations.append([metrics[k] for k in ("iteration", "coverage_target", "coverage_space")])
+            steps, *curves = torch.tensor(evaluations, dtype=torch.float64).T
+            stopped = cfg["stop_on_plateau"] is not None and plateau_reached(
+                steps, curves, cfg["stop_on_plateau"], cfg["plateau_tolerance"]
+            )
         times = dict.fromkeys(times, 0.0)
-        if iteration % cfg["checkpoint_every"] == 0 or iteration == cfg["iterations"]:
+        if stopped or iteration % cfg["checkpoint_every"] == 0 or iteration == cfg["iterations"]:
             counters = {"iteration": iteration, "env_steps": env_steps, "wall": wall, "next_traj_id": next_traj_id}
             save_checkpoint(run, agent, proposer, goal_history, counters)
         bar.update(1)
+        if stopped:
+            rule = f"both coverages within {cfg['plateau_tolerance']} for {cfg['stop_on_plateau']} iterations"
+            (run.path / STOPPED_FILE).write_text(
+                yaml.safe_dump({"iteration": iteration, "env_steps": env_steps, "rule": rule}, sort_keys=False)
+            )
+            logger.info("%s: stopped at iteration %d: %s (stop_on_plateau)", run.path, iteration, rule)
+            break
         tick = time.perf_counter()
     collector.shutdown()
     bar.close()

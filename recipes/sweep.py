@@ -16,10 +16,11 @@ recipe writes it, coverages first, so Tune's status table (``verbose=1``), its r
 coverages while runs go.
 
 The run folders are the sweep's state, not Tune's: a run whose newest checkpoint is at its last cycle (iteration)
-is done and skipped (the recipe writes that checkpoint after the last metrics row); a run with a checkpoint is
-resumed (``resume=<out>``, from its newest readable checkpoint; the metrics rows after it are dropped and those
-cycles run again), and any other one starts from the beginning. So an interrupted sweep (the driver killed or
-stopped with Ctrl-C, a trial's process killed, a node lost) run again with the same arguments resumes every
+is done and skipped (the recipe writes that checkpoint after the last metrics row), and so is a run that the recipe
+stopped on a plateau (``recipes/goalgan.py``'s ``stop_on_plateau``: its folder's ``stopped.yaml``); a run with a
+checkpoint is resumed (``resume=<out>``, from its newest readable checkpoint; the metrics rows after it are dropped
+and those cycles run again), and any other one starts from the beginning. So an interrupted sweep (the driver killed
+or stopped with Ctrl-C, a trial's process killed, a node lost) run again with the same arguments resumes every
 unfinished run: nothing is lost past the last checkpoint, and no finished run is done again. Within a sweep, a run
 whose process fails or is killed is started again (resumed) up to ``retries`` times. The recipe process dies with
 its trial (Linux: ``PR_SET_PDEATHSIG``), so a killed sweep leaves no run going on alone. Tune's own checkpoints are
@@ -75,6 +76,7 @@ from ray import tune
 
 from dcg.checkpoint import CheckpointError, checkpoint_folders, load_plain
 from dcg.config import GOALGAN_SCHEMA, HER_SCHEMA, Choice, ConfigError, Entry, Float, Int, load_config, run_main
+from dcg.stopping import STOPPED_FILE
 
 METHOD_KEY = {"her": "goals", "goalgan": "method"}  # the config entry that names the method, per recipe
 LENGTH_KEY = {"her": "cycles", "goalgan": "iterations"}  # the config entry (and metrics column) of the run length
@@ -111,15 +113,19 @@ def checkpoint_step(out: Path, step: str = "cycle") -> int:
 
 
 def run_is_done(out: Path, length: int | None, key: str = "cycles") -> bool:
-    """Whether the run's newest checkpoint reaches ``length`` (default: the ``key`` entry of the run's config.yaml).
+    """Whether the run's newest checkpoint reaches ``length`` (default: the ``key`` entry of the run's config.yaml),
+    or the step at which the recipe stopped it on a plateau (its ``stopped.yaml``, :data:`dcg.stopping.STOPPED_FILE`).
 
     The recipes write their last checkpoint after the last metrics row and history files: a run killed in between
     has the row but not the checkpoint, and is not done (a resume runs its last cycles again).
     """
     if not (out / "config.yaml").exists():
         return False
+    done = checkpoint_step(out, key.rstrip("s"))
+    if (out / STOPPED_FILE).exists():  # the recipe stopped it on a plateau (goalgan's stop_on_plateau)
+        return done >= yaml.safe_load((out / STOPPED_FILE).read_text())[key.rstrip("s")]
     length = length if length is not None else yaml.safe_load((out / "config.yaml").read_text())[key]
-    return checkpoint_step(out, key.rstrip("s")) >= length
+    return done >= length
 
 
 # -- what a trial runs -----------------------------------------------------------------------------------------------

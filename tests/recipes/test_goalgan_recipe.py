@@ -5,7 +5,10 @@ import sys
 
 import pytest
 import torch
+import yaml
 
+from dcg.runs import load_runs
+from dcg.stopping import STOPPED_FILE
 from tests.recipes.recipe_files import RECIPES, load, metrics
 
 TINY = [
@@ -155,3 +158,40 @@ def test_goalgan_reference_options(tmp_path):
     buffer_plain = [int(r["goal_buffer"]) for r in metrics(plain)]
     buffer_on_policy = [int(r["goal_buffer"]) for r in metrics(on_policy)]
     assert all(b > a for a, b in zip(buffer_plain, buffer_on_policy, strict=True))  # visited states were stored
+
+
+def test_goalgan_stops_on_a_plateau_and_counts_as_done(tmp_path):
+    goalgan, sweep = load("goalgan"), load("sweep")
+    out = tmp_path / "crossgrid_uniform_box_s0"
+    stop = ["stop_on_plateau=2", "plateau_tolerance=1.0"]  # any curve is flat: the run stops once it spans 2 iterations
+    goalgan.main(["method=uniform_box", "iterations=6", f"out={out}", *TINY, *stop])
+    assert [r["iteration"] for r in metrics(out)] == ["1", "2", "3"]
+    assert yaml.safe_load((out / STOPPED_FILE).read_text())["iteration"] == 3
+    assert sweep.checkpoint_step(out, "iteration") == 3 and sweep.run_is_done(out, None, "iterations")
+    assert goalgan.main([f"resume={out}"]) == {} and len(metrics(out)) == 3  # stopped already: nothing done
+
+    runs = load_runs(tmp_path, "crossgrid")  # carried to iteration 6 at the last evaluation's values
+    assert runs["uniform_box"][0]["env_steps"].tolist() == [float(r["env_steps"]) for r in metrics(out)] + [
+        float(metrics(out)[-1]["env_steps"]) / 3 * i for i in (4, 5, 6)
+    ]
+    assert load_runs(tmp_path, "crossgrid", fill_stopped=False)["uniform_box"][0]["env_steps"].numel() == 3
+
+    goalgan.main([f"resume={out}", "stop_on_plateau=null"])  # goes on past the plateau, to its length
+    assert [r["iteration"] for r in metrics(out)] == ["1", "2", "3", "4", "5", "6"]
+    assert not (out / STOPPED_FILE).exists() and sweep.run_is_done(out, None, "iterations")
+
+
+def test_goalgan_plateau_rule_waits_for_flat_curves(tmp_path):
+    goalgan = load("goalgan")
+    out = tmp_path / "run"
+    goalgan.main(
+        ["method=uniform_box", "iterations=3", f"out={out}", *TINY, "stop_on_plateau=1", "plateau_tolerance=0"]
+    )
+    rows = metrics(out)
+    flat = [
+        i
+        for i in range(1, len(rows))
+        if all(rows[i][k] == rows[i - 1][k] for k in ("coverage_target", "coverage_space"))
+    ]
+    assert [r["iteration"] for r in rows] == [str(i) for i in range(1, (flat[0] + 2 if flat else 4))]
+    assert (out / STOPPED_FILE).exists() == bool(flat)
