@@ -1,6 +1,10 @@
 """The verdict table of docs/results.md: each thesis claim on the grids, tested over seeds.
 
     python recipes/verdicts.py her=results/her goalgan=results/goalgan out=docs/results/verdicts.md
+    python recipes/verdicts.py claims=curricula her=results/her out=docs/results/verdicts_curricula.md
+
+``claims=thesis`` (the default) tests the thesis's grid claims; ``claims=curricula`` tests Directed HER against MEGA,
+OMEGA, VDS and CURROT (``recipes/her.py goals=...``) on target and on whole-space coverage.
 
 For each claim below, reads the complete runs of both methods (``<root>/<env>_<method>_s<seed>/metrics.csv``,
 :func:`dcg.runs.load_runs`), summarises each seed by the area under its coverage curve over env steps
@@ -146,6 +150,13 @@ CLAIMS = [
         "4.1.3, Fig. 4.4: GoalGAN above PPO on CrossGrid coverage",
     ),
 ]
+CURRICULA = [  # issue 14: Directed HER against the goal curricula of the literature, on the grids
+    Claim("her", env, "directed", "greater", b, coverage, f"dcg: Directed HER above {name} ({coverage} coverage)")
+    for env in ("crossgrid", "mazegrid")
+    for b, name in (("mega", "MEGA"), ("omega", "OMEGA"), ("vds", "VDS"), ("currot", "CURROT"))
+    for coverage in ("target", "space")
+]
+CLAIM_SETS = {"thesis": CLAIMS, "curricula": CURRICULA}
 SIGN = {"greater": ">", "less": "<", "equal": "="}
 
 
@@ -160,11 +171,11 @@ def cell(mean: float, half: float) -> str:
     return f"{mean:.2f} ± {half:.2f}"
 
 
-def verdict_rows(roots: dict[str, Path]) -> list[str]:
+def verdict_rows(roots: dict[str, Path], claims: list[Claim] = CLAIMS) -> list[str]:
     columns = ["env_steps", "coverage_space", "coverage_target"]
     cache: dict[tuple[str, str], dict] = {}
     lines = []
-    for recipe, env, a, claim, b, coverage, thesis in CLAIMS:
+    for recipe, env, a, claim, b, coverage, thesis in claims:
         if (recipe, env) not in cache:
             root = roots.get(recipe)
             cache[recipe, env] = complete_runs(load_runs(root, env, columns)) if root and root.exists() else {}
@@ -197,16 +208,20 @@ def verdict_rows(roots: dict[str, Path]) -> list[str]:
 
 def main(argv: list[str]) -> str:
     args = dict(arg.split("=", 1) for arg in argv)
-    unknown = set(args) - {"her", "goalgan", "out"}
+    unknown = set(args) - {"her", "goalgan", "out", "claims"}
     if unknown:
-        raise SystemExit(f"unknown argument(s) {sorted(unknown)}; expected her=, goalgan=, out=")
+        raise SystemExit(f"unknown argument(s) {sorted(unknown)}; expected her=, goalgan=, out=, claims=")
+    claims = args.get("claims", "thesis")
+    if claims not in CLAIM_SETS:
+        raise SystemExit(f"claims={claims!r}: expected one of {sorted(CLAIM_SETS)}")
     roots = {k: Path(args[k]) for k in ("her", "goalgan") if k in args}
+    source = "thesis section" if claims == "thesis" else "source"
     header = [
-        "| claim (thesis section) | env | a vs b | coverage | seeds a / b | dcg: a vs b (mean ± 95 % CI) | "
+        f"| claim ({source}) | env | a vs b | coverage | seeds a / b | dcg: a vs b (mean ± 95 % CI) | "
         "p (Welch / Mann-Whitney) | verdict (Welch) |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    table = "\n".join(header + verdict_rows(roots)) + "\n"
+    table = "\n".join(header + verdict_rows(roots, CLAIM_SETS[claims])) + "\n"
     if "out" in args:
         Path(args["out"]).parent.mkdir(parents=True, exist_ok=True)
         Path(args["out"]).write_text(table)

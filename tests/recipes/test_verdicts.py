@@ -1,5 +1,7 @@
 """recipes/verdicts.py on hand-made runs: a clear difference is decided, a missing method is "not run"."""
 
+import pytest
+
 from tests.recipes.recipe_files import load
 
 
@@ -28,3 +30,22 @@ def test_verdict_table(tmp_path):
     assert "**not decided**" in prio and "seeds to decide" in prio
     assert "not run" in rows["4.2.1, Fig. 4.11: Directed HER greatly outperforms HER Uniform"]
     assert "not run" in rows["4.1.3, Fig. 4.6: Directed GoalGAN better than GoalGAN"]
+
+
+def test_curricula_verdicts(tmp_path):
+    verdicts = load("verdicts")
+    for seed in range(3):
+        write_run(tmp_path, f"mazegrid_directed_s{seed}", [0.0, 0.5, 0.9], [0.3, 0.5, 0.6])
+        write_run(tmp_path, f"mazegrid_mega_s{seed}", [0.0, 0.0, 0.1 + seed / 100], [0.5, 0.8, 0.95 + seed / 100])
+    table = verdicts.main([f"her={tmp_path}", "claims=curricula"])
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in table.splitlines()[2:] if "| mazegrid |" in line}
+    assert table.startswith("| claim (source) |")
+    assert rows["dcg: Directed HER above MEGA (target coverage)"].count("**reproduced**") == 2
+    assert rows["dcg: Directed HER above MEGA (space coverage)"].count("**contradicted**") == 2
+    assert "not run" in rows["dcg: Directed HER above CURROT (target coverage)"]
+
+
+def test_verdicts_refuses_an_unknown_claim_set(tmp_path):
+    verdicts = load("verdicts")
+    with pytest.raises(SystemExit, match=r"claims='nope': expected one of \['curricula', 'thesis'\]"):
+        verdicts.main([f"her={tmp_path}", "claims=nope"])
