@@ -335,12 +335,12 @@ def ppo_update(cfg: dict, agent: Agent, batch: TensorDictBase) -> dict[str, floa
     for _ in range(cfg["epochs"]):
         for index in torch.randperm(flat.numel()).split(size):
             losses = minibatch_losses(index)
-            total = losses["loss_objective"] + losses["loss_critic"] + losses.get("loss_entropy", 0.0)
+            total = sum(losses[key] for key in losses.keys() if key.startswith("loss_"))  # no critic's at critic_coef=0
             agent.optim.zero_grad()
             total.backward()
             torch.nn.utils.clip_grad_norm_(params, cfg["max_grad_norm"])
             agent.optim.step()
-    return {k: losses[k].item() for k in ("loss_objective", "loss_critic")}
+    return {k: losses[k].item() if k in losses.keys() else "" for k in ("loss_objective", "loss_critic")}
 
 
 def evaluate(eval_env: TransformedEnv, actor: ProbabilisticActor, task: Task) -> dict[str, float]:

@@ -195,3 +195,15 @@ def test_goalgan_plateau_rule_waits_for_flat_curves(tmp_path):
     ]
     assert [r["iteration"] for r in rows] == [str(i) for i in range(1, (flat[0] + 2 if flat else 4))]
     assert (out / STOPPED_FILE).exists() == bool(flat)
+
+
+def test_goalgan_without_a_critic_loss(tmp_path):
+    goalgan = load("goalgan")
+    for loss in ("tanh_normal", "torchrl"):
+        goalgan.main(
+            ["method=goalgan", "iterations=1", f"out={tmp_path / loss}", *TINY, "critic_coef=0", f"ppo_loss={loss}"]
+        )
+    rows = {loss: metrics(tmp_path / loss)[0] for loss in ("tanh_normal", "torchrl")}
+    assert rows["torchrl"]["loss_critic"] == rows["tanh_normal"]["loss_critic"] == ""
+    assert rows["torchrl"]["loss_objective"] == rows["tanh_normal"]["loss_objective"] != ""
+    assert rows["torchrl"]["coverage_space"] == rows["tanh_normal"]["coverage_space"]
