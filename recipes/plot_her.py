@@ -1,13 +1,14 @@
 """Plots and a table from a sweep of recipes/her.py runs (thesis Figures 4.9, 4.10, 4.11).
 
     python recipes/plot_her.py root=results/her env=crossgrid out=docs/results [max_steps=60000]
+    python recipes/plot_her.py root=results/her env=crossgrid out=docs/results/curricula methods=directed,mega,vds
     python recipes/plot_her.py root=results/fetch env=FetchReach-v4 out=results/fetch     # a goals=env run
 
-Reads ``<root>/<env>_<method>_s<seed>/metrics.csv`` (up to ``max_steps`` env steps; runs shorter than their method's
-longest are left out); writes ``<out>/<name>_coverage.png`` (whole-space, where measured, and target coverage: the
-mean over seeds, with its 95% confidence interval from 5 seeds on and each seed's curve below 5) and
-``<out>/<name>_table.md`` (env steps to 50% and 90% target coverage; from 5 seeds on mean ± 95% CI, below 5 each
-seed's value),
+Reads ``<root>/<env>_<method>_s<seed>/metrics.csv`` (only the ``methods=`` listed, in that order, when given; up to
+``max_steps`` env steps; runs shorter than their method's longest are left out); writes ``<out>/<name>_coverage.png``
+(whole-space, where measured, and target coverage: the mean over seeds, with its 95% confidence interval from 5 seeds
+on and each seed's curve below 5) and ``<out>/<name>_table.md`` (env steps to 50% and 90% target coverage; from 5
+seeds on mean ± 95% CI, below 5 each seed's value),
 ``<name>`` being the env's last path part (``HandReachThumbsUp-v0`` for ``dcg/HandReachThumbsUp-v0``), and prints
 the table. For the grids also ``<out>/<env>_initial_goals.png``, the initial goals of one Directed HER run over time
 (for hand runs: ``python -m dcg.envs.hand_render --run <run dir>``); for the Shadow Hand ids
@@ -31,6 +32,7 @@ from dcg.plotting import plot_curves, plot_goal_snapshots, summarise_seeds
 from dcg.runs import complete_runs, coverage_table, curriculum_distance, curves, load_runs
 
 ORDER = ("directed", "directed_prio", "targets", "l2", "uniform_box", "uniform_feasible", "uniform")
+ORDER += ("mega", "omega", "vds", "currot")  # the literature's curricula (issue 14)
 
 
 def curriculum_curves(root: Path, env: str, cycles: dict[str, int]) -> tuple[dict, str]:
@@ -110,6 +112,9 @@ def main(argv: list[str]) -> None:
     if env in HAND_ENV_IDS:  # the curriculum table reports training success too
         columns += ("train_success",)
     runs = complete_runs(load_runs(root, env, columns, max_steps=float(args.get("max_steps", "inf")), order=ORDER))
+    if "methods" in args:  # only these, in this order
+        wanted = args["methods"].split(",")
+        runs = {m: runs[m] for m in wanted if m in runs}
     if not runs:
         raise SystemExit(f"no runs found under {root} for env {env!r}")
 

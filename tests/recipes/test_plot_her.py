@@ -64,3 +64,14 @@ def test_few_seeds_draw_each_seed_and_many_a_band(tmp_path):
     ax = plot_curves({"two": (x, torch.rand(2, 4)), "five": (x, torch.rand(5, 4))}, Figure().subplots())
     assert len(ax.lines) == 1 + 2 + 1 and len(ax.collections) == 1  # two: mean + 2 seeds; five: mean + band
     assert [t.get_text() for t in ax.get_legend().get_texts()] == ["two (n=2, each seed)", "five (n=5)"]
+
+
+def test_methods_picks_and_orders_the_methods(tmp_path):
+    goals = [load_hand_targets(ENV)["train"][:4].clone() for _ in range(3)]
+    for method in ("directed", "mega", "targets"):
+        for seed in range(2):
+            fake_run(tmp_path, method, seed, goals)
+    load("plot_her").main([f"root={tmp_path}", f"env={ENV}", f"out={tmp_path / 'docs'}", "methods=mega,directed,vds"])
+    table = (tmp_path / "docs" / "HandReachThumbsUp-v0_table.md").read_text()
+    assert "| mega |" in table and "| directed |" in table and "| targets |" not in table
+    assert table.index("| mega |") < table.index("| directed |")
