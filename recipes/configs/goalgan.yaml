@@ -10,7 +10,8 @@ out: null               # default: results/goalgan/<env>_<method>_s<seed>
 # curriculum: one iteration trains `trials` PPO batches, each one episode per goal of the iteration's goal set
 iterations: 100
 stop_on_plateau: null   # iterations: stop once both coverages stayed within plateau_tolerance for this long (null: never)
-plateau_tolerance: 0.02 # the largest spread (max - min) of a flat coverage curve; one target goal of 50 is 0.02
+plateau_tolerance: 0.05 # the largest spread (max - min) of a flat coverage curve (a run at 0.96-1.00 whole-space
+                        # coverage, MazeGrid directed_goalgan seed 0, spreads 0.04 over 20 iterations)
 goals_per_iteration: 150
 trials: 5
 new_fraction: 0.7       # GAN goals : replayed goals = 70 : 30
