@@ -26,6 +26,8 @@ class RunningNormalizer:
     Keyword Args:
         clip (float): the clipping range of normalised values. Default ``5``.
         eps (float): the smallest standard deviation. Default ``0.01``.
+        device (torch.device or str, optional): where ``mean`` and ``std`` live (the inputs' device, so that
+            :meth:`normalize` moves nothing); the sums stay on the CPU in float64. Default CPU.
 
     Examples:
         >>> import torch
@@ -36,15 +38,30 @@ class RunningNormalizer:
         tensor([[0., 0.]])
     """
 
-    def __init__(self, size: int, *, clip: float = 5.0, eps: float = 0.01) -> None:
+    def __init__(
+        self, size: int, *, clip: float = 5.0, eps: float = 0.01, device: torch.device | str | None = None
+    ) -> None:
         if not isinstance(size, int) or size < 1:
             raise ValueError(f"size must be an int >= 1, got {size!r}.")
         self.size, self.clip, self.eps = size, float(clip), float(eps)
         self.sum = torch.zeros(size, dtype=torch.float64)
         self.sumsq = torch.zeros(size, dtype=torch.float64)
         self.count = 0
-        self.mean = torch.zeros(size)
-        self.std = torch.ones(size)
+        self.mean = torch.zeros(size, device=device)
+        self.std = torch.ones(size, device=device)
+
+    @property
+    def device(self) -> torch.device:
+        """Where ``mean`` and ``std`` live."""
+        return self.mean.device
+
+    def share_memory_(self) -> RunningNormalizer:
+        """Moves ``mean`` and ``std`` (CPU) into shared memory, so that copies of the normaliser sent to other
+        processes (the policy in :class:`dcg.collectors.DriverGoalCollector`'s workers) see every :meth:`update`.
+        Returns ``self``."""
+        self.mean.share_memory_()
+        self.std.share_memory_()
+        return self
 
     def update(self, x: torch.Tensor) -> None:
         """Add the rows of ``x`` (``[..., size]``) to the statistics."""
@@ -54,8 +71,8 @@ class RunningNormalizer:
         self.count += len(x)
         mean = self.sum / self.count
         var = (self.sumsq / self.count - mean.pow(2)).clamp_min(0)
-        self.mean = mean.float()
-        self.std = var.sqrt().clamp_min(self.eps).float()
+        self.mean.copy_(mean)  # in place: a copy sharing the tensors (another process's) follows
+        self.std.copy_(var.sqrt().clamp_min(self.eps))
 
     def normalize(self, x: torch.Tensor) -> torch.Tensor:
         mean, std = self.mean.to(x.device), self.std.to(x.device)
