@@ -61,6 +61,8 @@ class Task:
         eval_goals (dict of str to tensor): the evaluation goal sets, by name.
         low, high (tensor [goal_dim] or None): the goal box, where it is bounded.
         layout (Layout or None): the grid layout, for grids.
+        device (torch.device): where :attr:`make_base`'s envs put their tensors (gymnasium ids: their outputs;
+            the simulations run on the CPU).
     """
 
     name: str
@@ -76,6 +78,7 @@ class Task:
     high: torch.Tensor | None = None
     layout: Layout | None = field(default=None, repr=False)
     uniform_env_kwargs: dict | None = None
+    device: torch.device = field(default_factory=lambda: torch.device("cpu"))
 
     @property
     def reward_range(self) -> tuple[float, float]:
@@ -162,6 +165,7 @@ def make_task(
     uniform_env_kwargs: dict | None = None,
     env_kwargs: dict | None = None,
     targets_from_env: bool = False,
+    device: torch.device | str | None = None,
 ) -> Task:
     """The :class:`Task` of ``env`` (see the module docstring).
 
@@ -183,6 +187,9 @@ def make_task(
             envs (e.g. ``{"n_substeps": 20}`` for ``dcg/HandBlockRotateX-v0``). Default ``None``: the id's own.
         targets_from_env (bool): gymnasium ids without ``targets_file``: draw the targets from the env's own goals
             (see the module docstring) instead of failing. Default ``False``.
+        device (torch.device or str, optional): where the envs of :attr:`Task.make_base` put their tensors (the
+            grids run there; gymnasium ids step on the CPU and return tensors there). Default CPU. Targets and
+            evaluation goals stay on the CPU.
 
     Returns:
         the task.
@@ -209,6 +216,7 @@ def make_task(
         >>> maze.horizon, maze.obs_dim, maze.goal_dim, maze.eval_goals["target"].shape, maze.reward_range
         (300, 4, 2, torch.Size([3, 2]), (0.0, 1.0))
     """
+    device = torch.device(device) if device is not None else torch.device("cpu")
     if env in LAYOUTS and env_kwargs:
         raise ValueError(f"env_kwargs is for gymnasium ids; {env} takes none, got {env_kwargs!r}")
     if env in LAYOUTS:
@@ -216,7 +224,7 @@ def make_task(
         probe = make_grid_env(layout)
 
         def make_grid(n: int, seed: int, workers: int = 1) -> EnvBase:
-            return make_grid_env(layout, batch_size=n, seed=seed)  # batched torch: one process is fastest
+            return make_grid_env(layout, batch_size=n, seed=seed, device=device)  # batched torch: one process
 
         return Task(
             name=env,
@@ -231,6 +239,7 @@ def make_task(
             low=torch.full((2,), layout.low),
             high=torch.full((2,), layout.high),
             layout=layout,
+            device=device,
         )
     if not targets_file and not targets_from_env:
         raise ValueError(
@@ -264,13 +273,12 @@ def make_task(
 
     def make_gym(n: int, seed: int, workers: int = 1) -> EnvBase:
         if workers <= 1:
-            return GoalEnvBatch(env, n, env_kwargs=env_kwargs, max_episode_steps=horizon, seed=seed)
+            return GoalEnvBatch(env, n, env_kwargs=env_kwargs, max_episode_steps=horizon, seed=seed, device=device)
         if n % workers:
             raise ValueError(f"n_envs ({n}) must be a multiple of workers ({workers})")
         per = n // workers
-        parallel = ParallelEnv(
-            workers, partial(GoalEnvBatch, env, per, env_kwargs=env_kwargs, max_episode_steps=horizon), num_threads=1
-        )
+        batch = partial(GoalEnvBatch, env, per, env_kwargs=env_kwargs, max_episode_steps=horizon, device=device)
+        parallel = ParallelEnv(workers, batch, num_threads=1)
         parallel.set_seed(seed)
         return parallel
 
@@ -287,4 +295,5 @@ def make_task(
         low=low if bounded else None,
         high=high if bounded else None,
         uniform_env_kwargs=uniform_env_kwargs,
+        device=device,
     )
