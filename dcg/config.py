@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium
+import torch
 import yaml
 
 from dcg.checkpoint import CheckpointError, checkpoint_folders
@@ -43,6 +44,7 @@ __all__ = [
     "Bool",
     "Choice",
     "ConfigError",
+    "Device",
     "Entry",
     "EnvName",
     "File",
@@ -264,6 +266,39 @@ class Folder(Entry):
         return "it is a file" if Path(value).is_file() else None
 
 
+@dataclass(frozen=True)
+class Device(Entry):
+    """A torch device name, ``cpu``, ``cuda`` or ``cuda:<index>``, that this machine has.
+
+    ``cuda`` is refused (with the reason) where ``torch.cuda.is_available()`` is false, and ``cuda:<index>`` where
+    there is no GPU of that index: before anything is written.
+
+    Examples:
+        >>> from dcg.config import Device
+        >>> Device().expected(), Device().problem("cpu"), Device().problem("tpu")
+        ("'cpu', 'cuda' or 'cuda:<index>'", None, '')
+    """
+
+    def expected(self) -> str:
+        return self._or_null("'cpu', 'cuda' or 'cuda:<index>'")
+
+    def problem(self, value: Any) -> str | None:
+        if value is None and self.optional:
+            return None
+        if not isinstance(value, str):
+            return ""
+        kind, _, index = value.partition(":")
+        if value == "cpu":
+            return None
+        if kind != "cuda" or (index and not index.isdigit()):
+            return ""
+        if not torch.cuda.is_available():
+            return "CUDA is not available here (torch.cuda.is_available() is False)"
+        if index and int(index) >= torch.cuda.device_count():
+            return f"this machine has {torch.cuda.device_count()} CUDA device(s)"
+        return None
+
+
 def _gymnasium_problem(name: str) -> str | None:
     """Why ``name`` is not a registered gymnasium id (``None`` if it is), once dcg's and gymnasium-robotics' ids are
     registered (:func:`dcg.envs.registry.ensure_registered`)."""
@@ -463,6 +498,25 @@ def _workers_divide_n_envs(cfg: Mapping[str, Any]) -> str | None:
     return None
 
 
+def _multisync_fits(cfg: Mapping[str, Any]) -> str | None:
+    """``collector=multisync``: gymnasium ids, goals chosen without the start states, on the CPU."""
+    if cfg["collector"] != "multisync":
+        return None
+    if _is_grid(cfg):
+        return (
+            f"collector=multisync needs a gymnasium id; env={cfg['env']} is a batched torch grid, fastest in one "
+            "process (use collector=env)"
+        )
+    if cfg["goals"] in ("mega", "omega", "vds"):
+        return (
+            f"collector=multisync cannot run goals={cfg['goals']}: it chooses goals from the start states at reset, "
+            "which exist only in the worker processes (use collector=env)"
+        )
+    if cfg["device"] != "cpu":
+        return f"collector=multisync collects on the CPU; got device={cfg['device']} (use collector=env)"
+    return None
+
+
 def _currot_updates_fit(cfg: Mapping[str, Any]) -> str | None:
     c = cfg["currot"]
     if c["episodes_per_update"] >= c["particles"]:
@@ -515,6 +569,8 @@ HER_SCHEMA = Schema(
         "out": Folder(optional=True),
         "n_envs": _COUNT,
         "workers": _COUNT,
+        "collector": Choice(("env", "multisync"), legacy="env"),
+        "device": Device(legacy="cpu"),
         "cycles": _COUNT,
         "updates": _COUNT,
         "batch_size": _COUNT,
@@ -552,7 +608,13 @@ HER_SCHEMA = Schema(
         "currot": {"particles": Int(low=2), "perf_lb": _FRACTION, "epsilon": _POSITIVE, "episodes_per_update": _COUNT},
         **_RUN,
     },
-    rules=(_needs_targets_file, _uniform_fits_env("goals"), _workers_divide_n_envs, _currot_updates_fit),
+    rules=(
+        _needs_targets_file,
+        _uniform_fits_env("goals"),
+        _workers_divide_n_envs,
+        _multisync_fits,
+        _currot_updates_fit,
+    ),
 )
 """The entries of ``recipes/her.py`` (``recipes/configs/her*.yaml``)."""
 

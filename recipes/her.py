@@ -33,6 +33,24 @@ keeps the best of each episode as next cycle's initial goals. Every ``eval_every
 coverage of a whole-space and a target goal set is measured. Writes to ``out``: ``config.yaml``, ``metrics.csv``,
 ``initial_goals.pt`` (the goals each cycle's episodes started with), ``checkpoint/`` (everything needed to resume).
 
+Collection beyond one process (gymnasium ids): ``workers > 1`` with ``collector=env`` makes the env a
+``ParallelEnv`` of ``workers`` ``GoalEnvBatch``: the policy and ``ResetGoal`` stay in this process and every step
+is a round trip to the workers, so the results per seed are those of the in-process path's collection scheme.
+``collector=multisync`` runs TorchRL's ``MultiSyncCollector`` instead (:class:`dcg.collectors.DriverGoalCollector`):
+each of ``workers`` processes steps ``n_envs / workers`` envs through a whole episode with its own copy of the
+policy (weights and normaliser statistics synced before each cycle), while the proposer stays here: it proposes the
+cycle's ``n_envs`` goals before the cycle and they reach the workers through shared memory. The envs are seeded as
+in-process and the proposer and the learning are the same, but the exploration noise is drawn in the workers from
+seeds of ``(seed, cycle, worker)`` instead of this process's random stream, so a seed's results differ from
+``collector=env``'s; they repeat exactly from run to run, and a resumed run goes on exactly. It refuses the grids
+(batched torch, fastest in one process), ``goals=mega|omega|vds`` (they read the start states at reset, which exist
+only in the workers) and a device other than the CPU. Speed on the hand tasks: ``docs/benchmarks.md``.
+
+``device=cuda`` puts the envs' tensors (the grids run there; gymnasium ids step their simulations on the CPU), the
+replay storage, the networks and their normaliser statistics on the GPU; proposers, their random numbers and the
+target discriminator stay on the CPU (they are given the cycle's episodes on the CPU). It is refused before
+anything is written where ``torch.cuda.is_available()`` is false. Checkpoints hold the CUDA random state too.
+
 The curricula of the literature run the same way: ``goals=mega`` / ``omega`` (Pitis et al. 2020: the rarest achieved
 goal the critic deems reachable from each env's start state; OMEGA mixes in the targets), ``goals=vds`` (Zhang et al.
 2020: uniform candidates drawn by the disagreement of a value ensemble, trained on each cycle before the agent),
@@ -62,6 +80,7 @@ from torchrl.envs import TransformedEnv
 from torchrl.modules import MLP
 from tqdm import tqdm
 
+from dcg.collectors import DriverGoalCollector
 from dcg.config import HER_SCHEMA, load_config, run_main
 from dcg.evaluation import coverage
 from dcg.modules import HERActor, HERCritic, HERExploration, RunningNormalizer, TargetDiscriminator
@@ -123,6 +142,7 @@ def build_task(cfg: dict) -> Task:
             uniform_env_kwargs=cfg["uniform_env_kwargs"],
             env_kwargs=cfg["env_kwargs"],
             targets_from_env=cfg["goals"] == "env",  # no targets_file: evaluated on goals the env draws itself
+            device=cfg["device"],
         )
     except ValueError as error:
         raise SystemExit(str(error)) from error
@@ -194,7 +214,7 @@ def easy_goals(cfg: dict, task: Task, n: int) -> torch.Tensor:
     with torch.no_grad(), torch.random.fork_rng(devices=[]):
         torch.manual_seed(cfg["seed"])
         env = task.make_base(cfg["n_envs"], cfg["seed"])
-        states = env.rollout(max(task.horizon // 3, 1))["next", "achieved_goal"].reshape(-1, task.goal_dim)
+        states = env.rollout(max(task.horizon // 3, 1))["next", "achieved_goal"].reshape(-1, task.goal_dim).cpu()
         env.close()
         return states[torch.randint(len(states), (n,))].clone()
 
@@ -280,13 +300,20 @@ def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
     """Actor, critic, loss (clipped targets, action penalty), optimisers, soft target update and exploration."""
     obs_dim, goal_dim, action_dim = task.obs_dim, task.goal_dim, task.action_dim
     gamma = discount(cfg, task)
-    obs_norm = RunningNormalizer(obs_dim, clip=cfg["clip_obs"])
-    goal_norm = RunningNormalizer(goal_dim, clip=cfg["clip_obs"])
+    device = torch.device(cfg["device"])
+    obs_norm = RunningNormalizer(obs_dim, clip=cfg["clip_obs"], device=device)
+    goal_norm = RunningNormalizer(goal_dim, clip=cfg["clip_obs"], device=device)
     hidden = cfg["hidden"]
     activation = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[cfg["activation"]]
     spec = env.action_spec_unbatched
     actor = HERActor(
-        MLP(in_features=obs_dim + goal_dim, out_features=action_dim, num_cells=hidden, activation_class=activation),
+        MLP(
+            in_features=obs_dim + goal_dim,
+            out_features=action_dim,
+            num_cells=hidden,
+            activation_class=activation,
+            device=device,
+        ),
         [obs_norm, goal_norm],
         low=spec.space.low,
         high=spec.space.high,
@@ -297,6 +324,7 @@ def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
             out_features=1,
             num_cells=hidden,
             activation_class=activation,
+            device=device,
         ),
         [obs_norm, goal_norm],
     )
@@ -325,18 +353,23 @@ def agent_functions(agent: Agent) -> dict[str, Any]:
     """What a proposer may ask of the agent (``GoalProposer.attach_agent``), without gradients, normalisers included.
 
     ``value_fn(observation [n, obs_dim], goal [n, goal_dim]) -> [n]``: the online critic's ``Q(s, pi(s, g), g)``
-    with the deterministic actor's action; ``policy_fn(observation, goal) -> [n, action_dim]``: that action.
+    with the deterministic actor's action; ``policy_fn(observation, goal) -> [n, action_dim]``: that action. The
+    inputs are moved to the agent's device and the outputs come back on the inputs' (the proposers': the CPU).
     """
+    device = agent.obs_norm.device
+
+    def inputs(observation: torch.Tensor, goal: torch.Tensor) -> TensorDict:
+        td = TensorDict({"observation": observation, "desired_goal": goal}, batch_size=observation.shape[:-1])
+        return td.to(device)
 
     def policy_fn(observation: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         with torch.no_grad():
-            td = TensorDict({"observation": observation, "desired_goal": goal}, batch_size=observation.shape[:-1])
-            return agent.actor(td)["action"]
+            return agent.actor(inputs(observation, goal))["action"].to(observation.device)
 
     def value_fn(observation: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         with torch.no_grad():
-            td = TensorDict({"observation": observation, "desired_goal": goal}, batch_size=observation.shape[:-1])
-            return agent.loss.value_network(agent.actor(td))["state_action_value"].squeeze(-1)
+            value = agent.loss.value_network(agent.actor(inputs(observation, goal)))["state_action_value"]
+            return value.squeeze(-1).to(observation.device)
 
     return {"value_fn": value_fn, "policy_fn": policy_fn}
 
@@ -352,7 +385,7 @@ def build_buffer(cfg: dict, task: Task) -> TensorDictReplayBuffer:
     """The replay buffer; its sampler draws hindsight goals (future achieved goals) and the transform relabels."""
     sampler = HindsightSampler(strategy=cfg["relabel"]["strategy"], k=cfg["relabel"]["k"])
     return TensorDictReplayBuffer(
-        storage=IndexSelectStorage(cfg["buffer_size"]),
+        storage=IndexSelectStorage(cfg["buffer_size"], device=torch.device(cfg["device"])),
         sampler=sampler,
         transform=HindsightRelabel(sampler, task.reward_fn, terminate_on_success=task.terminate_on_success),
         batch_size=cfg["batch_size"],
@@ -391,12 +424,12 @@ def pretrain_discriminator(cfg: dict, task: Task, discriminator: TargetDiscrimin
         return
     with torch.no_grad():
         random_env = task.make_base(rollouts, cfg["seed"])
-        states = random_env.rollout(task.horizon // 3)["next", "achieved_goal"].reshape(-1, task.goal_dim)
+        states = random_env.rollout(task.horizon // 3)["next", "achieved_goal"].reshape(-1, task.goal_dim).cpu()
     discriminator.pretrain(states, task.targets, steps=cfg["discriminator"]["pretrain_steps"])
 
 
 def make_collector(cfg: dict, task: Task, env: TransformedEnv, policy: TensorDictSequential, cycles: int) -> Collector:
-    """A collector of ``cycles`` batches, each one episode of every env.
+    """A collector of ``cycles`` batches, each one episode of every env (``collector=env``).
 
     ``reset_at_each_iter``: every cycle's episodes start after ``proposer.observe`` saw the previous cycle, so
     Directed HER's goals come from the previous iteration (Algorithm 4), not the one before.
@@ -410,6 +443,33 @@ def make_collector(cfg: dict, task: Task, env: TransformedEnv, policy: TensorDic
         reset_at_each_iter=True,
         auto_register_policy_transforms=False,
     )
+
+
+def make_multisync_collector(
+    cfg: dict, task: Task, proposer: GoalProposer, agent: Agent, cycles: int, done: int
+) -> DriverGoalCollector:
+    """``collector=multisync``: ``cycles`` batches of one episode of every env, from ``workers`` processes that each
+    step ``n_envs / workers`` envs with a copy of the exploring policy; the goals are the proposer's, proposed here
+    before each cycle (none with ``goals=env``: the envs keep their own). ``done`` cycles ran before (a resume)."""
+    return DriverGoalCollector(
+        task.make_base,
+        cfg["n_envs"],
+        cfg["workers"],
+        None if isinstance(proposer, EnvOwnGoals) else proposer,
+        agent.explore,
+        frames_per_env=task.horizon,
+        batches=cycles,
+        seed=cfg["seed"],
+        first_batch=done,
+        reward_fn=task.reward_fn,
+        shared=[agent.obs_norm, agent.goal_norm],  # plain tensors, not buffers: shared so the workers see updates
+    )
+
+
+def restore_cuda_rng(run: RunFolder, device: str) -> None:
+    """A resumed run on a GPU: CUDA's random state (the exploration noise there) as the checkpoint saved it."""
+    if run.state is not None and torch.device(device).type == "cuda" and "cuda_rng" in run.state:
+        torch.cuda.set_rng_state(run.state["cuda_rng"], device=torch.device(device))
 
 
 def store(
@@ -428,8 +488,8 @@ def store(
     data["collector", "traj_ids"] += traj_offset
     next_traj_id = int(data["collector", "traj_ids"].max()) + 1
     goals = data["desired_goal"]
-    initial_goals.append(goals[..., 0, :].reshape(-1, goals.shape[-1]).clone())
-    proposer.observe(data)
+    initial_goals.append(goals[..., 0, :].reshape(-1, goals.shape[-1]).cpu().clone())
+    proposer.observe(data if data.device is None or data.device.type == "cpu" else data.cpu())  # proposers: CPU
     agent.obs_norm.update(data["observation"])
     agent.goal_norm.update(torch.cat([data["desired_goal"], data["next", "achieved_goal"]]))
     buffer.extend(data.reshape(-1))
@@ -483,8 +543,12 @@ def main(argv: list[str]) -> dict:
 
     task = build_task(cfg)
     proposer, discriminator = build_proposer(cfg, task)
-    env = make_env(cfg, task, cfg["n_envs"], proposer, cfg["workers"])
+    multisync = cfg["collector"] == "multisync"
+    # multisync: the envs live in the collector's workers; one env here gives the agent its action spec
+    env = make_env(cfg, task, 1 if multisync else cfg["n_envs"], proposer, 1 if multisync else cfg["workers"])
     agent = build_agent(cfg, task, env)
+    if multisync:
+        env.close()
     attach_agent(proposer, agent)  # MEGA, OMEGA, VDS: the critic or actor, to choose goals with
     buffer = build_buffer(cfg, task)
 
@@ -501,8 +565,12 @@ def main(argv: list[str]) -> dict:
     eval_env = make_eval_env(cfg, task)
 
     # -- training loop ---------------------------------------------------------------------------------------------
-    collector = make_collector(cfg, task, env, agent.explore, cycles=cfg["cycles"] - run.done)
+    if multisync:
+        collector = make_multisync_collector(cfg, task, proposer, agent, cfg["cycles"] - run.done, run.done)
+    else:
+        collector = make_collector(cfg, task, env, agent.explore, cycles=cfg["cycles"] - run.done)
     run.restore(proposer=proposer)  # building the collector reset the env (goals drawn) and drew random numbers
+    restore_cuda_rng(run, cfg["device"])
     bar = tqdm(total=cfg["cycles"], initial=run.done, disable=not cfg["progress"], desc=run.path.name)
     t0 = time.perf_counter() - wall
     metrics = {}
@@ -525,6 +593,8 @@ def main(argv: list[str]) -> dict:
             bar.set_postfix({k[9:]: f"{v:.2f}" for k, v in metrics.items() if k.startswith("coverage_")})
         if cycle % cfg["checkpoint_every"] == 0 or cycle == cfg["cycles"]:
             counters = {"cycle": cycle, "env_steps": env_steps, "updates": n_updates, "wall": wall}
+            if torch.device(cfg["device"]).type == "cuda":
+                counters["cuda_rng"] = torch.cuda.get_rng_state(torch.device(cfg["device"]))
             save_checkpoint(run, agent, proposer, buffer, initial_goals, counters | {"next_traj_id": next_traj_id})
         bar.update(1)
     collector.shutdown()

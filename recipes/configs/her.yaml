@@ -14,6 +14,10 @@ out: null               # default: results/her/<env>_<goals>_s<seed>
 # collection: one cycle = n_envs episodes collected in parallel, then `updates` gradient steps
 n_envs: 10
 workers: 1              # gymnasium ids: collection processes (a ParallelEnv of that many GoalEnvBatch); 1: in-process
+collector: env          # env: one Collector in this process over the env (a ParallelEnv when workers > 1);
+                        # multisync (gymnasium ids): TorchRL's MultiSyncCollector, `workers` processes each stepping
+                        # n_envs / workers envs with a copy of the policy, goals proposed here (dcg.collectors)
+device: cpu             # cpu | cuda | cuda:<i>: envs' tensors, replay storage and networks (proposers stay on the CPU)
 cycles: 100
 updates: 40
 batch_size: 256

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import pytest
+import torch
 
 from dcg.config import (
     GOALGAN_METHODS,
@@ -16,6 +17,7 @@ from dcg.config import (
     Bool,
     Choice,
     ConfigError,
+    Device,
     EnvName,
     File,
     Float,
@@ -65,6 +67,8 @@ def bad_value(entry, which, tmp_path) -> str:
         return str(tmp_path / "a_file")
     if isinstance(entry, EnvName):
         return "nowhere"
+    if isinstance(entry, Device):
+        return "tpu"
     if isinstance(entry, AnyOf):
         return "-1"
     raise AssertionError(f"no out-of-range value for {entry!r}")
@@ -106,6 +110,15 @@ def test_the_recipes_methods_are_the_schemas():
         ),
         (["hidden=[64,"], r"hidden=\[64,: not a YAML value"),
         (["noise"], "arguments are key=value overrides"),
+        (["collector=multisync"], "collector=multisync needs a gymnasium id; env=crossgrid is a batched torch grid"),
+        (
+            ["env=dcg/CrossGrid-v0", "targets_file=recipes/configs/her.yaml", "goals=mega", "collector=multisync"],
+            "collector=multisync cannot run goals=mega: it chooses goals from the start states at reset",
+        ),
+        (
+            ["env=dcg/CrossGrid-v0", "goals=env", "collector=multisync", "n_envs=3", "workers=2"],
+            "n_envs=3 must be a multiple of workers=2",
+        ),
     ],
 )
 def test_her_entries_that_do_not_fit_together(tmp_path, args, match, monkeypatch):
@@ -213,3 +226,17 @@ def test_a_truncated_checkpoint_on_the_command_line(tmp_path):
     line = done.stderr.strip().splitlines()[-1]
     assert line.startswith(f"her.py: error: {out} has no checkpoint that can be read: {state} is truncated"), line
     assert "delete its checkpoint folders" in line and (out / "metrics.csv").read_text() == metrics
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="checks the refusal on a machine without CUDA")
+def test_her_refuses_cuda_without_a_gpu_before_anything_is_written(tmp_path):
+    with pytest.raises(ConfigError, match=r"^device='cuda': expected .* \(CUDA is not available here"):
+        _recipe("her").main(["device=cuda", f"out={tmp_path / 'run'}"])
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_her_refuses_multisync_on_cuda(tmp_path):
+    args = ["env=dcg/CrossGrid-v0", "goals=env", "collector=multisync", "device=cuda", f"out={tmp_path / 'run'}"]
+    with pytest.raises(ConfigError, match="collector=multisync collects on the CPU; got device=cuda"):
+        _recipe("her").main(args)
