@@ -173,21 +173,27 @@ class DriverGoalCollector:
         ValueError: if ``n_envs`` is not a multiple of ``workers`` or the proposer reads reset data.
 
     Examples:
+        Four CrossGrid GoalEnvs in two worker processes, their goals the targets proposed here:
+
         >>> import torch
+        >>> from tensordict.nn import TensorDictModule
         >>> from dcg.collectors import DriverGoalCollector
         >>> from dcg.envs import GoalEnvBatch
         >>> from dcg.proposers import TargetGoalProposer
-        >>> from torchrl.envs.utils import RandomPolicy
         >>> def make_base(n, seed):
-        ...     return GoalEnvBatch("dcg/CrossGrid-v0", n, seed=seed)
-        >>> targets = torch.tensor([[0.9, 0.0], [0.0, 0.9]])
+        ...     return GoalEnvBatch("dcg/CrossGrid-v0", n, seed=seed, max_episode_steps=20)
+        >>> policy = TensorDictModule(torch.nn.Linear(8, 2), ["observation"], ["action"])
+        >>> proposer = TargetGoalProposer(torch.tensor([[0.9, 0.0], [0.0, 0.9]]), seed=0)
         >>> collector = DriverGoalCollector(  # doctest: +SKIP
-        ...     make_base, 4, 2, TargetGoalProposer(targets, seed=0), policy, frames_per_env=150, batches=1, seed=0
+        ...     make_base, 4, 2, proposer, policy, frames_per_env=20, batches=2, seed=0
         ... )
         >>> for batch in collector:  # doctest: +SKIP
-        ...     batch.shape
-        torch.Size([4, 150])
+        ...     print(batch.shape, bool((batch["desired_goal"].abs().sum(-1) > 0.8).all()))
+        torch.Size([4, 20]) True
+        torch.Size([4, 20]) True
         >>> collector.shutdown()  # doctest: +SKIP
+
+        (Skipped in the doctests: starting the workers takes seconds; ``tests/test_collectors.py`` runs it.)
     """
 
     def __init__(
