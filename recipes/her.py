@@ -35,7 +35,8 @@ coverage of a whole-space and a target goal set is measured. Writes to ``out``: 
 
 Collection beyond one process (gymnasium ids): ``workers > 1`` with ``collector=env`` makes the env a
 ``ParallelEnv`` of ``workers`` ``GoalEnvBatch``: the policy and ``ResetGoal`` stay in this process and every step
-is a round trip to the workers, so the results per seed are those of the in-process path's collection scheme.
+is a round trip to the workers (the exploration noise is this process's, the simulations are seeded by
+``ParallelEnv.set_seed``).
 ``collector=multisync`` runs TorchRL's ``MultiSyncCollector`` instead (:class:`dcg.collectors.DriverGoalCollector`):
 each of ``workers`` processes steps ``n_envs / workers`` envs through a whole episode with its own copy of the
 policy (weights and normaliser statistics synced before each cycle), while the proposer stays here: it proposes the
