@@ -373,7 +373,8 @@ class RunFolder:
                     self._logger.log_scalar(key, value, step=row[self.step] if step is None else step)
 
     def rows(self, columns: Sequence[str]) -> list[list[float]]:
-        """The values of ``columns`` in each row of ``metrics.csv`` so far (after a resume: up to its checkpoint).
+        """The values of ``columns`` in each row of ``metrics.csv`` so far (after a resume: up to its checkpoint); an
+        empty cell reads as NaN.
 
         Examples:
             >>> import tempfile, pathlib
@@ -384,7 +385,7 @@ class RunFolder:
             [[1.0, 0.5]]
         """
         with (self.path / "metrics.csv").open(newline="") as f:
-            return [[float(row[c]) for c in columns] for row in csv.DictReader(f)]
+            return [[float(row[c] or "nan") for c in columns] for row in csv.DictReader(f)]
 
     def save_checkpoint(
         self, state: Mapping[str, Any], *, buffer: Any = None, files: Mapping[str, Any] | None = None

@@ -464,8 +464,9 @@ def main(argv: list[str]) -> dict:
             }
             run.log(metrics, step=env_steps)
             bar.set_postfix({k[9:]: f"{v:.2f}" for k, v in metrics.items() if k.startswith("coverage_")})
-            evaluations.append([metrics[k] for k in ("iteration", "coverage_target", "coverage_space")])
+            evaluations.append([metrics.get(k, math.nan) for k in ("iteration", "coverage_target", "coverage_space")])
             steps, *curves = torch.tensor(evaluations, dtype=torch.float64).T
+            curves = [c for c in curves if not c.isnan().all()]  # a gymnasium id has no whole-space coverage
             stopped = cfg["stop_on_plateau"] is not None and plateau_reached(
                 steps, curves, cfg["stop_on_plateau"], cfg["plateau_tolerance"]
             )

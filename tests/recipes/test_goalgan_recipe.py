@@ -133,11 +133,20 @@ def test_goalgan_recipe_ppo_on_targets_of_a_gymnasium_goal_env(tmp_path):
     goals = torch.tensor([[0.05, 0.0], [0.0, 0.05], [0.92, 0.1]])
     torch.save({"train": goals, "validation": goals}, targets)
     out = tmp_path / "ppo"
+    stop = ["stop_on_plateau=1", "plateau_tolerance=1.0"]  # the target coverage alone decides: stops at iteration 2
     goalgan.main(
-        ["env=dcg/CrossGrid-v0", "method=targets", f"targets_file={targets}", "iterations=2", f"out={out}", *TINY]
+        [
+            "env=dcg/CrossGrid-v0",
+            "method=targets",
+            f"targets_file={targets}",
+            "iterations=3",
+            f"out={out}",
+            *TINY,
+            *stop,
+        ]
     )
     rows = metrics(out)
-    assert [int(r["env_steps"]) for r in rows] == [12 * 150 * 2, 12 * 150 * 4]
+    assert [int(r["env_steps"]) for r in rows] == [12 * 150 * 2, 12 * 150 * 4] and (out / STOPPED_FILE).exists()
     assert rows[0]["coverage_space"] == "" and 0.0 <= float(rows[-1]["coverage_target"]) <= 1.0
     assert torch.load(out / "goals.pt") == []  # no GoalGAN labels
 
