@@ -664,6 +664,7 @@ GOALGAN_SCHEMA = Schema(
         "reward_offset": Float(),
         "clip_obs": _POSITIVE,
         "ppo_loss": Choice(("tanh_normal", "torchrl")),
+        "device": Device(legacy="cpu"),
         **_RUN,
     },
     rules=(_gan_needs_a_grid, _needs_targets_file, _uniform_fits_env("method"), _r_min_below_r_max, _enough_candidates),

@@ -355,6 +355,24 @@ class RunFolder:
             buffer.loads(self.resumed_from / "buffer")  # vetted by load_checkpoint (check_dump)
         torch.set_rng_state(self.state["torch_rng"])
 
+    def restore_cuda_rng(self, device: torch.device | str) -> None:
+        """A resumed run on a GPU: CUDA's random state on ``device`` as the checkpoint saved it
+        (:meth:`cuda_rng_state`); nothing on the CPU or for a new run."""
+        if self.state is not None and torch.device(device).type == "cuda" and "cuda_rng" in self.state:
+            torch.cuda.set_rng_state(self.state["cuda_rng"], device=torch.device(device))
+
+    @staticmethod
+    def cuda_rng_state(device: torch.device | str) -> dict[str, torch.Tensor]:
+        """``{"cuda_rng": <state>}`` of ``device`` for a checkpoint's counters when it is a GPU, else ``{}``.
+
+        Examples:
+            >>> RunFolder.cuda_rng_state("cpu")
+            {}
+        """
+        if torch.device(device).type != "cuda":
+            return {}
+        return {"cuda_rng": torch.cuda.get_rng_state(torch.device(device))}
+
     # -- during the run -------------------------------------------------------------------------------------------
     def log(self, row: Mapping[str, Any], *, step: int | None = None) -> None:
         """Appends a row to ``metrics.csv`` and, with wandb on, logs its floats at ``step``.

@@ -117,6 +117,7 @@ def build_task(cfg: dict) -> Task:
             n_eval_space=cfg["n_eval_space"],
             n_eval_target=cfg["n_eval_target"],
             eval_seed=cfg["eval_seed"],
+            device=cfg["device"],
         )
     except ValueError as error:
         raise SystemExit(str(error)) from error
@@ -194,14 +195,15 @@ def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
     each), GAE, the clipped PPO loss (TorchRL's and dcg's, on the same networks), Adam (``foreach``: the same steps as
     the default single-tensor loop, bit for bit, in fewer calls)."""
     obs_dim, goal_dim, action_dim = task.obs_dim, task.goal_dim, task.action_dim
-    obs_norm = RunningNormalizer(obs_dim, clip=cfg["clip_obs"])
-    goal_norm = RunningNormalizer(goal_dim, clip=cfg["clip_obs"])
+    device = torch.device(cfg["device"])
+    obs_norm = RunningNormalizer(obs_dim, clip=cfg["clip_obs"], device=device)
+    goal_norm = RunningNormalizer(goal_dim, clip=cfg["clip_obs"], device=device)
     hidden = cfg["hidden"]
     learned = cfg["policy_scale"] == "learned"  # or a fixed std, as GoalGAN's reference policy (learn_std=False)
     policy_net = torch.nn.Sequential(
         MLP(in_features=obs_dim + goal_dim, out_features=action_dim, num_cells=hidden, activation_class=torch.nn.Tanh),
         AddStateIndependentNormalScale(action_dim) if learned else FixedNormalScale(float(cfg["policy_scale"])),
-    )
+    ).to(device)
     actor = ProbabilisticActor(
         TensorDictSequential(
             normalized_input([obs_norm, goal_norm]), TensorDictModule(policy_net, ["policy_input"], ["loc", "scale"])
@@ -212,7 +214,9 @@ def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
         distribution_kwargs={"low": -1.0, "high": 1.0},
         return_log_prob=True,
     )
-    value_net = MLP(in_features=obs_dim + goal_dim, out_features=1, num_cells=hidden, activation_class=torch.nn.Tanh)
+    value_net = MLP(
+        in_features=obs_dim + goal_dim, out_features=1, num_cells=hidden, activation_class=torch.nn.Tanh, device=device
+    )
     critic = TensorDictSequential(
         normalized_input([obs_norm, goal_norm]), ValueOperator(value_net, in_keys=["policy_input"])
     )
@@ -279,7 +283,7 @@ def pretrain_proposer(cfg: dict, task: Task, proposer: GoalProposer, actor: Prob
         else:
             random_env = task.make_base(cfg["pretrain_rollouts"], cfg["seed"])
             states = random_env.rollout(cfg["pretrain_steps"])["next", "achieved_goal"].reshape(-1, task.goal_dim)
-    proposer.pretrain(states, iterations=cfg["gan"]["pretrain_iterations"])
+    proposer.pretrain(states.cpu(), iterations=cfg["gan"]["pretrain_iterations"])  # proposers: on the CPU
 
 
 def visited_states(cfg: dict, task: Task, actor: ProbabilisticActor, n: int, steps: int) -> torch.Tensor:
@@ -288,7 +292,7 @@ def visited_states(cfg: dict, task: Task, actor: ProbabilisticActor, n: int, ste
     env = make_env(cfg, task, n, task.uniform_proposer("uniform_box", cfg["seed"]))
     with torch.no_grad():
         rollout = env.rollout(steps, actor, break_when_any_done=False)
-    return rollout["next", "achieved_goal"].reshape(-1, task.goal_dim)
+    return rollout["next", "achieved_goal"].reshape(-1, task.goal_dim).cpu()
 
 
 def make_collector(
@@ -333,7 +337,7 @@ def ppo_update(cfg: dict, agent: Agent, batch: TensorDictBase) -> dict[str, floa
     params = list(agent.loss.parameters())
     size = flat.numel() // cfg["minibatches"]
     for _ in range(cfg["epochs"]):
-        for index in torch.randperm(flat.numel()).split(size):
+        for index in torch.randperm(flat.numel()).to(flat.device).split(size):
             losses = minibatch_losses(index)
             total = sum(losses[key] for key in losses.keys() if key.startswith("loss_"))  # no critic's at critic_coef=0
             agent.optim.zero_grad()
@@ -354,11 +358,12 @@ def evaluate(eval_env: TransformedEnv, actor: ProbabilisticActor, task: Task) ->
 
 def policy_scale(actor: ProbabilisticActor, task: Task) -> torch.Tensor:
     """The policy's pre-tanh standard deviation per action dimension (state independent, learned or fixed)."""
+    device = next(actor.parameters()).device
     probe = TensorDict(
         observation=torch.zeros(1, task.obs_dim), desired_goal=torch.zeros(1, task.goal_dim), batch_size=[1]
-    )
+    ).to(device)
     with torch.no_grad():
-        return actor.module[0](probe)["scale"][0].clone()
+        return actor.module[0](probe)["scale"][0].cpu().clone()
 
 
 def curriculum_metrics(iteration_data: TensorDictBase, proposer: GoalProposer, labels: torch.Tensor) -> dict:
@@ -408,6 +413,7 @@ def main(argv: list[str]) -> dict:
     # -- training loop: `trials` collector batches per iteration, then the curriculum learns ----------------------
     collector = make_collector(cfg, task, env, agent.actor, iterations=cfg["iterations"] - run.done)
     run.restore(proposer=proposer)  # building the collector reset the env (goals drawn) and drew random numbers
+    run.restore_cuda_rng(cfg["device"])
     bar = tqdm(total=cfg["iterations"], initial=run.done, disable=not cfg["progress"], desc=run.path.name)
     t0 = time.perf_counter() - wall
     iteration, metrics, batches, times = run.done, {}, [], dict.fromkeys(("collect", "ppo", "gan", "eval"), 0.0)
@@ -431,7 +437,7 @@ def main(argv: list[str]) -> dict:
 
         iteration_data = torch.cat(batches)
         batches = []
-        proposer.observe(iteration_data)
+        proposer.observe(iteration_data.cpu())  # the proposers work on the CPU (a no-op there)
         iteration += 1
         labels = getattr(proposer, "last_labels", torch.empty(0, dtype=torch.long))  # uniform goals have none
         if len(labels) and cfg["on_policy_states"] > 0:  # the reference's add_on_policy
@@ -473,6 +479,7 @@ def main(argv: list[str]) -> dict:
         times = dict.fromkeys(times, 0.0)
         if stopped or iteration % cfg["checkpoint_every"] == 0 or iteration == cfg["iterations"]:
             counters = {"iteration": iteration, "env_steps": env_steps, "wall": wall, "next_traj_id": next_traj_id}
+            counters |= run.cuda_rng_state(cfg["device"])
             save_checkpoint(run, agent, proposer, goal_history, counters)
         bar.update(1)
         if stopped:

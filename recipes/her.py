@@ -467,12 +467,6 @@ def make_multisync_collector(
     )
 
 
-def restore_cuda_rng(run: RunFolder, device: str) -> None:
-    """A resumed run on a GPU: CUDA's random state (the exploration noise there) as the checkpoint saved it."""
-    if run.state is not None and torch.device(device).type == "cuda" and "cuda_rng" in run.state:
-        torch.cuda.set_rng_state(run.state["cuda_rng"], device=torch.device(device))
-
-
 def store(
     data: TensorDictBase,
     traj_offset: int,
@@ -571,7 +565,7 @@ def main(argv: list[str]) -> dict:
     else:
         collector = make_collector(cfg, task, env, agent.explore, cycles=cfg["cycles"] - run.done)
     run.restore(proposer=proposer)  # building the collector reset the env (goals drawn) and drew random numbers
-    restore_cuda_rng(run, cfg["device"])
+    run.restore_cuda_rng(cfg["device"])  # the exploration noise on a GPU
     bar = tqdm(total=cfg["cycles"], initial=run.done, disable=not cfg["progress"], desc=run.path.name)
     t0 = time.perf_counter() - wall
     metrics = {}
@@ -594,8 +588,7 @@ def main(argv: list[str]) -> dict:
             bar.set_postfix({k[9:]: f"{v:.2f}" for k, v in metrics.items() if k.startswith("coverage_")})
         if cycle % cfg["checkpoint_every"] == 0 or cycle == cfg["cycles"]:
             counters = {"cycle": cycle, "env_steps": env_steps, "updates": n_updates, "wall": wall}
-            if torch.device(cfg["device"]).type == "cuda":
-                counters["cuda_rng"] = torch.cuda.get_rng_state(torch.device(cfg["device"]))
+            counters |= run.cuda_rng_state(cfg["device"])
             save_checkpoint(run, agent, proposer, buffer, initial_goals, counters | {"next_traj_id": next_traj_id})
         bar.update(1)
     collector.shutdown()

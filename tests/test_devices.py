@@ -121,3 +121,24 @@ def test_her_recipe_runs_on_the_device(tmp_path, device):
     assert torch.load(out / "initial_goals.pt")[0].device.type == "cpu"
     her.main([f"resume={out}", "cycles=3"])  # the checkpoint (and on CUDA its random state) loads back
     assert [int(r["cycle"]) for r in metrics(out)] == [1, 2, 3]
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_goalgan_recipe_runs_on_the_device(tmp_path, device):
+    from tests.recipes.test_goalgan_recipe import TINY as GOALGAN_TINY
+
+    goalgan = load("goalgan")
+    out = tmp_path / device
+    goalgan.main(["method=directed_goalgan", "iterations=2", f"device={device}", f"out={out}", *GOALGAN_TINY])
+    assert [int(r["iteration"]) for r in metrics(out)] == [1, 2]
+    history = torch.load(out / "goals.pt")
+    assert history[0]["goals"].device.type == "cpu" and history[0]["policy_scale"].device.type == "cpu"
+    goalgan.main([f"resume={out}", "iterations=3"])  # the checkpoint (and on CUDA its random state) loads back
+    assert [int(r["iteration"]) for r in metrics(out)] == [1, 2, 3]
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="CUDA is available here")
+def test_goalgan_recipe_refuses_cuda_without_it(tmp_path):
+    with pytest.raises(SystemExit, match="device='cuda'.*CUDA is not available here"):
+        load("goalgan").main(["device=cuda", f"out={tmp_path / 'run'}"])
+    assert not (tmp_path / "run").exists()

@@ -47,6 +47,7 @@ max_grad_norm: 0.5
 reward_offset: 1.0      # the env's reward is 0 on success and -1 otherwise; PPO learns from the shifted 1 / 0
 clip_obs: 5.0
 ppo_loss: tanh_normal   # dcg's TanhNormalPPOLoss on plain tensors | torchrl: ClipPPOLoss (the same steps, bit for bit; slower)
+device: cpu             # cpu | cuda | cuda:<i>: envs, networks and PPO there; the proposers (GAN, discriminator) on the CPU
 
 # evaluation, logging, checkpoints
 eval_every: 3           # iterations
