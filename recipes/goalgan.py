@@ -339,7 +339,10 @@ def ppo_update(cfg: dict, agent: Agent, batch: TensorDictBase) -> dict[str, floa
     for _ in range(cfg["epochs"]):
         for index in torch.randperm(flat.numel()).to(flat.device).split(size):
             losses = minibatch_losses(index)
-            total = sum(losses[key] for key in losses.keys() if key.startswith("loss_"))  # no critic's at critic_coef=0
+            total = losses["loss_objective"]
+            for key in ("loss_critic", "loss_entropy"):  # absent at critic_coef=0, entropy_coef=0
+                if key in losses.keys():
+                    total = total + losses[key]
             agent.optim.zero_grad()
             total.backward()
             torch.nn.utils.clip_grad_norm_(params, cfg["max_grad_norm"])
