@@ -39,7 +39,8 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 import torch
-from recipe_files import load_recipe  # benchmarks/ is on sys.path when this file is run as a script
+from hand_throughput import measure  # benchmarks/ is on sys.path when this file is run as a script
+from recipe_files import load_recipe
 
 logger = logging.getLogger("collection")
 
@@ -64,35 +65,6 @@ def setup(her, k: int, workers: int | None) -> Runner:
         collector = her.make_multisync_collector(cfg, task, proposer, agent, cycles=10**6, done=0)
     batches: Iterator = iter(collector)
     return (lambda: next(batches).numel()), collector.shutdown
-
-
-def _timed(run_chunk: Callable[[], int], min_time: float) -> float:
-    steps, start = 0, time.perf_counter()
-    while True:
-        steps += run_chunk()
-        elapsed = time.perf_counter() - start
-        if elapsed >= min_time:
-            return steps / elapsed
-
-
-def measure(setups: dict[str, Callable[[], Runner]], repeats: int, min_time: float) -> dict[str, list[float]]:
-    """Build every runner, warm each up with one batch, then ``repeats`` interleaved rounds of ``min_time`` s."""
-    runners: dict[str, Runner] = {}
-    try:
-        for name, make in setups.items():
-            start = time.perf_counter()
-            runners[name] = make()
-            runners[name][0]()  # warm-up
-            logger.info("built %-16s and warmed up in %.1f s", name, time.perf_counter() - start)
-        samples: dict[str, list[float]] = {name: [] for name in setups}
-        for r in range(repeats):
-            for name in list(runners)[:: -1 if r % 2 else 1]:
-                samples[name].append(_timed(runners[name][0], min_time))
-                logger.info("round %d/%d %-16s %9.0f steps/s", r + 1, repeats, name, samples[name][-1])
-        return samples
-    finally:
-        for _, close in runners.values():
-            close()
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -124,7 +96,7 @@ def main(argv: list[str] | None = None) -> None:
     setups: dict[str, Callable[[], Runner]] = {"in-process": lambda: setup(her, args.envs, None)}
     for w in counts:
         setups[f"multisync({w})"] = lambda w=w: setup(her, args.envs, w)
-    samples = measure(setups, args.repeats, args.min_time)
+    samples = measure(setups, args.repeats, args.min_time, clock_of=lambda name: time.perf_counter)  # wall time
     results = {name: float(np.median(values)) for name, values in samples.items()}
 
     rule = "-" * 86

@@ -184,8 +184,14 @@ def _gym_env(env_id: str) -> TransformedEnv:
     return TransformedEnv(GymEnv(env_id), DoubleToFloat())
 
 
-def measure(setups: dict[str, Callable[[], Runner]], repeats: int, min_time: float) -> dict[str, list[float]]:
-    """Build every runner, warm each up with one chunk, then ``repeats`` rounds of ``min_time`` seconds over all.
+def measure(
+    setups: dict[str, Callable[[], Runner]],
+    repeats: int,
+    min_time: float,
+    clock_of: Callable[[str], Callable[[], float]] = _clock,
+) -> dict[str, list[float]]:
+    """Build every runner, warm each up with one chunk, then ``repeats`` rounds of ``min_time`` seconds over all,
+    each peer timed by the clock ``clock_of(name)`` (default: CPU time, wall time for ``ParallelEnv`` peers).
 
     The runners stay alive across the rounds (idle worker processes wait on their pipes), so the rounds interleave
     the measurements closely; every other round runs them in reverse order.
@@ -198,7 +204,7 @@ def measure(setups: dict[str, Callable[[], Runner]], repeats: int, min_time: flo
         samples: dict[str, list[float]] = {name: [] for name in setups}
         for r in range(repeats):
             for name in list(runners)[:: -1 if r % 2 else 1]:
-                samples[name].append(_timed(runners[name][0], min_time, _clock(name)))
+                samples[name].append(_timed(runners[name][0], min_time, clock_of(name)))
                 logger.info("round %d/%d %-72s %9.0f steps/s", r + 1, repeats, name, samples[name][-1])
         return samples
     finally:
