@@ -4,7 +4,10 @@
     python recipes/verdicts.py claims=curricula her=results/her out=docs/results/verdicts_curricula.md
 
 ``claims=thesis`` (the default) tests the thesis's grid claims; ``claims=curricula`` tests Directed HER against MEGA,
-OMEGA, VDS and CURROT (``recipes/her.py goals=...``) on target and on whole-space coverage.
+OMEGA, VDS and CURROT (``recipes/her.py goals=...``) on target and on whole-space coverage; ``claims=hand`` the
+Shadow Hand claims on validation coverage (area, and the mean of the last 10 cycles), from the runs under ``hand=``:
+
+    python recipes/verdicts.py claims=hand hand=results/her_hand out=docs/results/verdicts_hand.md
 
 For each claim below, reads the complete runs of both methods (``<root>/<env>_<method>_s<seed>/metrics.csv``,
 :func:`dcg.runs.load_runs`), summarises each seed by the area under its coverage curve over env steps
@@ -32,6 +35,8 @@ class Claim(NamedTuple):
     b: str
     coverage: str
     thesis: str
+    last: int = 1
+    """The "final" summary: the mean of the last ``last`` evaluations (the hand tasks: the last 10 cycles)."""
 
 
 CLAIMS = [
@@ -156,15 +161,60 @@ CURRICULA = [  # issue 14: Directed HER against the goal curricula of the litera
     for b, name in (("mega", "MEGA"), ("omega", "OMEGA"), ("vds", "VDS"), ("currot", "CURROT"))
     for coverage in ("target", "space")
 ]
-CLAIM_SETS = {"thesis": CLAIMS, "curricula": CURRICULA}
+THUMBS_UP, CUBE = "dcg/HandReachThumbsUp-v0", "dcg/HandBlockRotateX-v0"
+HAND = [  # issue 12: the Shadow Hand claims, on validation coverage over the last 10 cycles
+    Claim("hand", THUMBS_UP, "directed", "greater", "l2", "target", "4.2.2, Fig. 4.14: Directed HER beats HER L2", 10),
+    Claim(
+        "hand",
+        THUMBS_UP,
+        "directed",
+        "greater",
+        "uniform",
+        "target",
+        "4.2.2, Fig. 4.14: Directed HER beats HER Uniform",
+        10,
+    ),
+    Claim(
+        "hand",
+        THUMBS_UP,
+        "directed",
+        "less",
+        "targets",
+        "target",
+        "4.2.2, Fig. 4.14: Directed HER loses to HER Targets",
+        10,
+    ),
+    Claim(
+        "hand",
+        CUBE,
+        "directed_prio",
+        "greater",
+        "targets",
+        "target",
+        "4.2.3, Fig. 4.17: Directed HER Prio beats HER Targets",
+        10,
+    ),
+    Claim(
+        "hand",
+        CUBE,
+        "directed_prio",
+        "greater",
+        "directed",
+        "target",
+        "4.2.3, Fig. 4.17: plain Directed HER fails where Prio learns",
+        10,
+    ),
+]
+CLAIM_SETS = {"thesis": CLAIMS, "curricula": CURRICULA, "hand": HAND}
 SIGN = {"greater": ">", "less": "<", "equal": "="}
 
 
-def summaries(runs: dict, method: str, coverage: str) -> tuple[list[float], list[float]]:
-    """Per seed of ``method``: the area under its ``coverage_<coverage>`` curve over env steps, and its final value."""
+def summaries(runs: dict, method: str, coverage: str, last: int = 1) -> tuple[list[float], list[float]]:
+    """Per seed of ``method``: the area under its ``coverage_<coverage>`` curve over env steps, and the mean of its
+    last ``last`` values."""
     seeds = runs.get(method, [])
     key = f"coverage_{coverage}"
-    return [area_under_curve(r["env_steps"], r[key]) for r in seeds], [final_value(r[key]) for r in seeds]
+    return [area_under_curve(r["env_steps"], r[key]) for r in seeds], [final_value(r[key], last) for r in seeds]
 
 
 def cell(mean: float, half: float) -> str:
@@ -175,7 +225,7 @@ def verdict_rows(roots: dict[str, Path], claims: list[Claim] = CLAIMS) -> list[s
     columns = ["env_steps", "coverage_space", "coverage_target"]
     cache: dict[tuple[str, str], dict] = {}
     lines = []
-    for recipe, env, a, claim, b, coverage, thesis in claims:
+    for recipe, env, a, claim, b, coverage, thesis, last in claims:
         if (recipe, env) not in cache:
             root = roots.get(recipe)
             cache[recipe, env] = complete_runs(load_runs(root, env, columns)) if root and root.exists() else {}
@@ -186,9 +236,9 @@ def verdict_rows(roots: dict[str, Path], claims: list[Claim] = CLAIMS) -> list[s
         if len(runs.get(a, [])) < 2 or len(runs.get(b, [])) < 2:
             lines.append(f"{head} | | | not run (fewer than 2 complete seeds) |")
             continue
-        (auc_a, fin_a), (auc_b, fin_b) = summaries(runs, a, coverage), summaries(runs, b, coverage)
+        (auc_a, fin_a), (auc_b, fin_b) = summaries(runs, a, coverage, last), summaries(runs, b, coverage, last)
         parts = []
-        for name, x, y in (("area", auc_a, auc_b), ("final", fin_a, fin_b)):
+        for name, x, y in (("area", auc_a, auc_b), ("final" if last == 1 else f"last {last}", fin_a, fin_b)):
             c = compare_seeds(x, y, claim=claim)
             u = compare_seeds(x, y, claim=claim, test="mannwhitney")
             needed = "" if c.verdict != "not decided" else f" ({c.seeds_needed:g} seeds to decide)"
@@ -208,13 +258,13 @@ def verdict_rows(roots: dict[str, Path], claims: list[Claim] = CLAIMS) -> list[s
 
 def main(argv: list[str]) -> str:
     args = dict(arg.split("=", 1) for arg in argv)
-    unknown = set(args) - {"her", "goalgan", "out", "claims"}
+    unknown = set(args) - {"her", "goalgan", "hand", "out", "claims"}
     if unknown:
-        raise SystemExit(f"unknown argument(s) {sorted(unknown)}; expected her=, goalgan=, out=, claims=")
+        raise SystemExit(f"unknown argument(s) {sorted(unknown)}; expected her=, goalgan=, hand=, out=, claims=")
     claims = args.get("claims", "thesis")
     if claims not in CLAIM_SETS:
         raise SystemExit(f"claims={claims!r}: expected one of {sorted(CLAIM_SETS)}")
-    roots = {k: Path(args[k]) for k in ("her", "goalgan") if k in args}
+    roots = {k: Path(args[k]) for k in ("her", "goalgan", "hand") if k in args}
     source = "thesis section" if claims == "thesis" else "source"
     header = [
         f"| claim ({source}) | env | a vs b | coverage | seeds a / b | dcg: a vs b (mean ± 95 % CI) | "

@@ -47,5 +47,18 @@ def test_curricula_verdicts(tmp_path):
 
 def test_verdicts_refuses_an_unknown_claim_set(tmp_path):
     verdicts = load("verdicts")
-    with pytest.raises(SystemExit, match=r"claims='nope': expected one of \['curricula', 'thesis'\]"):
+    with pytest.raises(SystemExit, match=r"claims='nope': expected one of \['curricula', 'hand', 'thesis'\]"):
         verdicts.main([f"her={tmp_path}", "claims=nope"])
+
+
+def test_hand_verdicts_use_the_last_10_cycles(tmp_path):
+    verdicts = load("verdicts")
+    for seed in range(3):  # Prio covers from cycle 8 on, Targets never; the last 10 of 12 cycles decide
+        prio = [0.0] * 7 + [0.5 + seed / 20] * 5
+        write_run(tmp_path, f"dcg/HandBlockRotateX-v0_directed_prio_s{seed}", prio, [""] * 12)
+        write_run(tmp_path, f"dcg/HandBlockRotateX-v0_targets_s{seed}", [0.0] * 11 + [0.02 * seed], [""] * 12)
+    table = verdicts.main([f"hand={tmp_path}", "claims=hand"])
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in table.splitlines()[2:]}
+    prio = rows["4.2.3, Fig. 4.17: Directed HER Prio beats HER Targets"]
+    assert "last 10: 0.28 ±" in prio and prio.count("**reproduced**") == 2  # (0.5 + seed / 20) * 5 / 10, mean 0.275
+    assert "not run" in rows["4.2.2, Fig. 4.14: Directed HER loses to HER Targets"]
