@@ -18,6 +18,7 @@ that would decide the observed difference with 80 % power. Claims whose runs are
 Writes the table as markdown to ``out`` and prints it.
 """
 
+import math
 import sys
 from pathlib import Path
 from typing import NamedTuple
@@ -241,7 +242,8 @@ def verdict_rows(roots: dict[str, Path], claims: list[Claim] = CLAIMS) -> list[s
         for name, x, y in (("area", auc_a, auc_b), ("final" if last == 1 else f"last {last}", fin_a, fin_b)):
             c = compare_seeds(x, y, claim=claim)
             u = compare_seeds(x, y, claim=claim, test="mannwhitney")
-            needed = "" if c.verdict != "not decided" else f" ({c.seeds_needed:g} seeds to decide)"
+            seeds = "more than 1,000" if math.isinf(c.seeds_needed) else f"{c.seeds_needed:g}"
+            needed = "" if c.verdict != "not decided" else f" ({seeds} seeds to decide)"
             parts.append(
                 (
                     f"{name}: {cell(c.mean_a, c.ci_a)} vs {cell(c.mean_b, c.ci_b)}",
