@@ -164,47 +164,21 @@ CURRICULA = [  # issue 14: Directed HER against the goal curricula of the litera
 ]
 THUMBS_UP, CUBE = "dcg/HandReachThumbsUp-v0", "dcg/HandBlockRotateX-v0"
 HAND = [  # issue 12: the Shadow Hand claims, on validation coverage over the last 10 cycles
-    Claim("hand", THUMBS_UP, "directed", "greater", "l2", "target", "4.2.2, Fig. 4.14: Directed HER beats HER L2", 10),
-    Claim(
-        "hand",
-        THUMBS_UP,
-        "directed",
-        "greater",
-        "uniform",
-        "target",
-        "4.2.2, Fig. 4.14: Directed HER beats HER Uniform",
-        10,
-    ),
-    Claim(
-        "hand",
-        THUMBS_UP,
-        "directed",
-        "less",
-        "targets",
-        "target",
-        "4.2.2, Fig. 4.14: Directed HER loses to HER Targets",
-        10,
-    ),
-    Claim(
-        "hand",
-        CUBE,
-        "directed_prio",
-        "greater",
-        "targets",
-        "target",
-        "4.2.3, Fig. 4.17: Directed HER Prio beats HER Targets",
-        10,
-    ),
-    Claim(
-        "hand",
-        CUBE,
-        "directed_prio",
-        "greater",
-        "directed",
-        "target",
-        "4.2.3, Fig. 4.17: plain Directed HER fails where Prio learns",
-        10,
-    ),
+    Claim("hand", env, a, claim, b, "target", f"{section}: {text}", last=10)
+    for env, section, a, claim, b, text in (
+        (THUMBS_UP, "4.2.2, Fig. 4.14", "directed", "greater", "l2", "Directed HER beats HER L2"),
+        (THUMBS_UP, "4.2.2, Fig. 4.14", "directed", "greater", "uniform", "Directed HER beats HER Uniform"),
+        (THUMBS_UP, "4.2.2, Fig. 4.14", "directed", "less", "targets", "Directed HER loses to HER Targets"),
+        (CUBE, "4.2.3, Fig. 4.17", "directed_prio", "greater", "targets", "Directed HER Prio beats HER Targets"),
+        (
+            CUBE,
+            "4.2.3, Fig. 4.17",
+            "directed_prio",
+            "greater",
+            "directed",
+            "plain Directed HER fails where Prio learns",
+        ),
+    )
 ]
 CLAIM_SETS = {"thesis": CLAIMS, "curricula": CURRICULA, "hand": HAND}
 SIGN = {"greater": ">", "less": "<", "equal": "="}
