@@ -1,0 +1,55 @@
+"""Keep a sweep's results in the repository: each run folder's own files, without its checkpoint.
+
+    python recipes/keep_runs.py root=results/her out=docs/results/runs/her
+    python recipes/verdicts.py her=docs/results/runs/her goalgan=docs/results/runs/goalgan out=docs/results/verdicts.md
+
+A run folder under ``results/`` lives only on the machine that ran it, and its checkpoint is large (a Shadow Hand
+run's holds a 1M-row buffer, about 1 GB). The verdict tables and plots need only the small files beside it:
+``config.yaml``, ``metrics.csv``, ``stopped.yaml`` and the curriculum records (``initial_goals.pt``, ``goals.pt``).
+This copies every plain file directly in each run folder (a folder holding ``metrics.csv``, found anywhere under
+``root``, Ray Tune's ``_tune`` folder left out) to the same relative place under ``out``, leaving out files larger
+than ``max_mb`` (default 2), and prints what it kept. Running it again overwrites the copies with the newer files, so
+a run that went on since is kept at its newer length. The copies are not a resume: that needs the checkpoint.
+"""
+
+import shutil
+import sys
+from pathlib import Path
+
+
+def run_folders(root: Path) -> list[Path]:
+    """The run folders under ``root``: those holding a ``metrics.csv``, outside Ray Tune's ``_tune``."""
+    return sorted(p.parent for p in root.rglob("metrics.csv") if "_tune" not in p.relative_to(root).parts)
+
+
+def main(argv: list[str]) -> list[Path]:
+    args = dict(arg.split("=", 1) for arg in argv)
+    unknown = set(args) - {"root", "out", "max_mb"}
+    if unknown or not {"root", "out"} <= set(args):
+        raise SystemExit(f"expected root=<sweep folder> out=<folder> [max_mb=2], got {argv!r}.")
+    root, out = Path(args["root"]), Path(args["out"])
+    try:
+        max_bytes = float(args.get("max_mb", 2)) * 2**20
+    except ValueError:
+        raise SystemExit(f"max_mb={args['max_mb']!r}: expected a number of megabytes.") from None
+    if not root.is_dir():
+        raise SystemExit(f"root={str(root)!r}: expected a sweep folder, found none.")
+    runs = run_folders(root)
+    if not runs:
+        raise SystemExit(f"root={str(root)!r}: expected run folders with a metrics.csv, found none.")
+    kept = []
+    for run in runs:
+        target = out / run.relative_to(root)
+        target.mkdir(parents=True, exist_ok=True)
+        for file in sorted(p for p in run.iterdir() if p.is_file()):
+            if file.stat().st_size > max_bytes:
+                print(f"left out {file} ({file.stat().st_size / 2**20:.1f} MB > max_mb)")
+                continue
+            shutil.copy2(file, target / file.name)
+            kept.append(target / file.name)
+    print(f"kept {len(kept)} files of {len(runs)} runs under {out}")
+    return kept
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
