@@ -45,9 +45,22 @@ def test_curricula_verdicts(tmp_path):
     assert "not run" in rows["dcg: Directed HER above CURROT (target coverage)"]
 
 
+def test_goalgan_claims_alone(tmp_path):
+    verdicts = load("verdicts")
+    for seed in range(3):  # uniform PPO covers more of the maze than GoalGAN in every seed: the claim is contradicted
+        write_run(tmp_path, f"mazegrid_goalgan_s{seed}", [0.0, 0.5, 1.0], [0.3, 0.5, 0.6 + seed / 100])
+        write_run(tmp_path, f"mazegrid_uniform_box_s{seed}", [0.0, 0.5, 1.0], [0.5, 0.8, 0.95 + seed / 100])
+    table = verdicts.main([f"goalgan={tmp_path}", "claims=goalgan"])
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in table.splitlines()[2:]}
+    assert all("GoalGAN" in claim or "PPO" in claim for claim in rows) and len(rows) == 5
+    assert rows["4.1.3, Fig. 4.5: PPO greatly outperformed by GoalGAN"].count("**contradicted**") == 2
+    assert "not run" in rows["4.1.3, Fig. 4.7: Directed GoalGAN better than GoalGAN, larger margin"]
+
+
 def test_verdicts_refuses_an_unknown_claim_set(tmp_path):
     verdicts = load("verdicts")
-    with pytest.raises(SystemExit, match=r"claims='nope': expected one of \['curricula', 'hand', 'thesis'\]"):
+    expected = r"claims='nope': expected one of \['curricula', 'goalgan', 'hand', 'thesis'\]"
+    with pytest.raises(SystemExit, match=expected):
         verdicts.main([f"her={tmp_path}", "claims=nope"])
 
 
