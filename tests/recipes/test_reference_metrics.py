@@ -9,8 +9,12 @@ with the tiny settings of ``tests/recipes/test_her_recipe.py`` and ``tests/recip
     python recipes/goalgan.py method=directed_goalgan env=crossgrid iterations=2 seed=3 out=<dir> <goalgan TINY>
         -> goalgan_directed_goalgan_crossgrid_s3.csv
 
-Every column but the times (``wall_s``, ``time_*``) must come out the same, as text: the same random draws in the
-same order give the same floats.
+Every column but the times (``wall_s``, ``time_*``) must come out the same: the counts (cycles, steps, updates, goal
+buffer sizes) and the coverages and success rates (shares of a fixed number of goals) as text, the losses and
+accuracies to float32 rounding (relative 1e-5, absolute 1e-6). The same random draws in the same order give the same
+floats on one CPU, but not across CPUs: the reference files were written on the machine of session 6, and on the
+AMD EPYC of session 8 the losses differed from them by 1e-7 relative (the last bits of a float32; matrix products
+take other kernels on another instruction set) while every count, coverage and success rate was the same.
 """
 
 import csv
@@ -34,8 +38,23 @@ RUNS = {
 }
 
 
+ROUNDED = ("loss", "gan_loss", "disc_accuracy")
+"""The columns of learned quantities, compared to float32 rounding; every other untimed column is compared as text."""
+
+
 def _untimed(rows: list[dict]) -> list[dict]:
     return [{k: v for k, v in row.items() if k != "wall_s" and not k.startswith("time_")} for row in rows]
+
+
+def _comparable(rows: list[dict], approx: bool = False) -> list[dict]:
+    """``rows`` untimed, each learned quantity as a float (or its ``pytest.approx``); empty cells stay text."""
+
+    def value(key: str, text: str):
+        if not key.startswith(ROUNDED) or not text:
+            return text
+        return pytest.approx(float(text), rel=1e-5, abs=1e-6) if approx else float(text)
+
+    return [{k: value(k, v) for k, v in row.items()} for row in _untimed(rows)]
 
 
 @pytest.mark.parametrize("recipe", sorted(RUNS))
@@ -47,4 +66,4 @@ def test_recipe_repeats_its_reference_metrics(tmp_path, recipe):
         expected = list(csv.DictReader(f))
     got = metrics(out)
     assert list(got[0]) == list(expected[0])  # the same columns, in the same order
-    assert _untimed(got) == _untimed(expected)
+    assert _comparable(got) == _comparable(expected, approx=True)
