@@ -1,7 +1,7 @@
 """Keep a sweep's results in the repository: each run folder's own files, without its checkpoint.
 
     python recipes/keep_runs.py root=results/her out=docs/results/runs/her
-    python recipes/verdicts.py her=docs/results/runs/her goalgan=docs/results/runs/goalgan out=docs/results/verdicts.md
+    python recipes/verdicts.py claims=curricula her=docs/results/runs/her   # recomputed from the kept files
 
 A run folder under ``results/`` lives only on the machine that ran it, and its checkpoint is large (a Shadow Hand
 run's holds a 1M-row buffer, about 1 GB). The verdict tables and plots need only the small files beside it:
