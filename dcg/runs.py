@@ -22,15 +22,16 @@ import torch
 import yaml
 from scipy import stats
 
-from dcg.checkpoint import checkpoint_folders, load_plain
+from dcg.checkpoint import CheckpointError, checkpoint_folders, load_plain
 from dcg.modules import TargetDiscriminator
 from dcg.plotting import MIN_SEEDS_FOR_CI, mean_ci, steps_to_threshold, summarise_seeds
-from dcg.stopping import carry_past_stop
+from dcg.stopping import STOPPED_FILE, carry_past_stop
 
 __all__ = [
     "Comparison",
     "Runs",
     "area_under_curve",
+    "checkpoint_step",
     "compare_seeds",
     "complete_runs",
     "coverage_table",
@@ -39,12 +40,47 @@ __all__ = [
     "final_value",
     "load_her_run",
     "load_runs",
+    "run_is_done",
     "seeds_to_decide",
     "select_epoch_goals",
 ]
 
 Runs = dict[str, list[dict[str, torch.Tensor]]]
 """``runs[method]``: one dict per seed, column name -> float tensor over the run's evaluations."""
+
+
+def checkpoint_step(out: Path, step: str = "cycle") -> int:
+    """The ``step`` count (cycle, iteration) of the run's newest checkpoint; 0 without one, or when it cannot be read
+    (a resume then falls back on an older one)."""
+    folders = checkpoint_folders(out)
+    if not folders:
+        return 0
+    try:
+        state = load_plain(folders[0] / "state.pt", map_location="cpu")
+    except CheckpointError:
+        return 0
+    value = state.get(step) if isinstance(state, dict) else None
+    return value if isinstance(value, int) and not isinstance(value, bool) else 0
+
+
+def run_is_done(out: Path, length: int | None = None, key: str | None = None) -> bool:
+    """Whether the run in ``out`` is finished: its newest checkpoint reaches ``length`` (default: the ``key`` entry of
+    its ``config.yaml``), or the step at which the recipe stopped it on a plateau (:data:`dcg.stopping.STOPPED_FILE`).
+
+    ``key`` is the config entry of the run's length, ``"cycles"`` (``recipes/her.py``) or ``"iterations"``
+    (``recipes/goalgan.py``); by default the one its config has. The recipes write their last checkpoint after the
+    last metrics row and history files: a run killed in between has the row but not the checkpoint, and is not done
+    (a resume runs its last cycles again). ``recipes/sweep.py`` skips the runs that are done, and
+    ``recipes/keep_runs.py`` keeps only those.
+    """
+    if not (out / "config.yaml").exists():
+        return False
+    config = yaml.safe_load((out / "config.yaml").read_text())
+    key = key or ("iterations" if "iterations" in config else "cycles")
+    done = checkpoint_step(out, key.rstrip("s"))
+    if (out / STOPPED_FILE).exists():  # the recipe stopped it on a plateau (goalgan's stop_on_plateau)
+        return done >= yaml.safe_load((out / STOPPED_FILE).read_text())[key.rstrip("s")]
+    return done >= (length if length is not None else config[key])
 
 
 def load_runs(

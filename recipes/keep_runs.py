@@ -10,11 +10,17 @@ This copies every plain file directly in each run folder (a folder holding ``met
 ``root``, Ray Tune's ``_tune`` folder left out) to the same relative place under ``out``, leaving out files larger
 than ``max_mb`` (default 2), and prints what it kept. Running it again overwrites the copies with the newer files, so
 a run that went on since is kept at its newer length. The copies are not a resume: that needs the checkpoint.
+
+Only finished runs are kept (:func:`dcg.runs.run_is_done`: the newest checkpoint at the run's length, or at the
+step where the recipe stopped it on a plateau), so that it can run beside a sweep; ``unfinished=true`` keeps the
+runs still going (or interrupted) too, and says which they are.
 """
 
 import shutil
 import sys
 from pathlib import Path
+
+from dcg.runs import run_is_done
 
 
 def run_folders(root: Path) -> list[Path]:
@@ -24,20 +30,27 @@ def run_folders(root: Path) -> list[Path]:
 
 def main(argv: list[str]) -> list[Path]:
     args = dict(arg.split("=", 1) for arg in argv)
-    unknown = set(args) - {"root", "out", "max_mb"}
+    unknown = set(args) - {"root", "out", "max_mb", "unfinished"}
     if unknown or not {"root", "out"} <= set(args):
-        raise SystemExit(f"expected root=<sweep folder> out=<folder> [max_mb=2], got {argv!r}.")
+        raise SystemExit(f"expected root=<sweep folder> out=<folder> [max_mb=2] [unfinished=false], got {argv!r}.")
     root, out = Path(args["root"]), Path(args["out"])
     try:
         max_bytes = float(args.get("max_mb", 2)) * 2**20
     except ValueError:
         raise SystemExit(f"max_mb={args['max_mb']!r}: expected a number of megabytes.") from None
+    unfinished = args.get("unfinished", "false")
+    if unfinished not in ("true", "false"):
+        raise SystemExit(f"unfinished={unfinished!r}: expected true or false.")
     if not root.is_dir():
         raise SystemExit(f"root={str(root)!r}: expected a sweep folder, found none.")
     runs = run_folders(root)
     if not runs:
         raise SystemExit(f"root={str(root)!r}: expected run folders with a metrics.csv, found none.")
-    kept = []
+    kept, going = [], [run for run in runs if not run_is_done(run)]
+    if going:
+        action = "kept as they are" if unfinished == "true" else "left out (unfinished=true keeps them)"
+        print(f"{len(going)} runs not finished, {action}: {', '.join(str(r.relative_to(root)) for r in going)}")
+        runs = runs if unfinished == "true" else [run for run in runs if run not in going]
     for run in runs:
         target = out / run.relative_to(root)
         target.mkdir(parents=True, exist_ok=True)

@@ -74,9 +74,9 @@ import torch
 import yaml
 from ray import tune
 
-from dcg.checkpoint import CheckpointError, checkpoint_folders, load_plain
+from dcg.checkpoint import checkpoint_folders
 from dcg.config import GOALGAN_SCHEMA, HER_SCHEMA, Choice, ConfigError, Entry, Float, Int, load_config, run_main
-from dcg.stopping import STOPPED_FILE
+from dcg.runs import run_is_done
 
 METHOD_KEY = {"her": "goals", "goalgan": "method"}  # the config entry that names the method, per recipe
 LENGTH_KEY = {"her": "cycles", "goalgan": "iterations"}  # the config entry (and metrics column) of the run length
@@ -96,36 +96,6 @@ def parse_seeds(text: str) -> list[int]:
             raise ConfigError(f"seeds={text!r}: expected ints >= 0 and ranges low-high, as in 0-9 or 0,3,5")
         seeds += list(range(int(lo), int(hi) + 1)) if hi else [int(lo)]
     return seeds
-
-
-def checkpoint_step(out: Path, step: str = "cycle") -> int:
-    """The ``step`` count (cycle, iteration) of the run's newest checkpoint; 0 without one, or when it cannot be read
-    (a resume then falls back on an older one)."""
-    folders = checkpoint_folders(out)
-    if not folders:
-        return 0
-    try:
-        state = load_plain(folders[0] / "state.pt", map_location="cpu")
-    except CheckpointError:
-        return 0
-    value = state.get(step) if isinstance(state, dict) else None
-    return value if isinstance(value, int) and not isinstance(value, bool) else 0
-
-
-def run_is_done(out: Path, length: int | None, key: str = "cycles") -> bool:
-    """Whether the run's newest checkpoint reaches ``length`` (default: the ``key`` entry of the run's config.yaml),
-    or the step at which the recipe stopped it on a plateau (its ``stopped.yaml``, :data:`dcg.stopping.STOPPED_FILE`).
-
-    The recipes write their last checkpoint after the last metrics row and history files: a run killed in between
-    has the row but not the checkpoint, and is not done (a resume runs its last cycles again).
-    """
-    if not (out / "config.yaml").exists():
-        return False
-    done = checkpoint_step(out, key.rstrip("s"))
-    if (out / STOPPED_FILE).exists():  # the recipe stopped it on a plateau (goalgan's stop_on_plateau)
-        return done >= yaml.safe_load((out / STOPPED_FILE).read_text())[key.rstrip("s")]
-    length = length if length is not None else yaml.safe_load((out / "config.yaml").read_text())[key]
-    return done >= length
 
 
 # -- what a trial runs -----------------------------------------------------------------------------------------------

@@ -7,7 +7,7 @@ import pytest
 import torch
 import yaml
 
-from dcg.runs import load_runs
+from dcg.runs import checkpoint_step, load_runs, run_is_done
 from dcg.stopping import STOPPED_FILE
 from tests.recipes.recipe_files import RECIPES, load, metrics
 
@@ -170,13 +170,13 @@ def test_goalgan_reference_options(tmp_path):
 
 
 def test_goalgan_stops_on_a_plateau_and_counts_as_done(tmp_path):
-    goalgan, sweep = load("goalgan"), load("sweep")
+    goalgan = load("goalgan")
     out = tmp_path / "crossgrid_uniform_box_s0"
     stop = ["stop_on_plateau=2", "plateau_tolerance=1.0"]  # any curve is flat: the run stops once it spans 2 iterations
     goalgan.main(["method=uniform_box", "iterations=6", f"out={out}", *TINY, *stop])
     assert [r["iteration"] for r in metrics(out)] == ["1", "2", "3"]
     assert yaml.safe_load((out / STOPPED_FILE).read_text())["iteration"] == 3
-    assert sweep.checkpoint_step(out, "iteration") == 3 and sweep.run_is_done(out, None, "iterations")
+    assert checkpoint_step(out, "iteration") == 3 and run_is_done(out) and run_is_done(out, None, "iterations")
     assert goalgan.main([f"resume={out}"]) == {} and len(metrics(out)) == 3  # stopped already: nothing done
 
     runs = load_runs(tmp_path, "crossgrid")  # carried to iteration 6 at the last evaluation's values
@@ -187,7 +187,7 @@ def test_goalgan_stops_on_a_plateau_and_counts_as_done(tmp_path):
 
     goalgan.main([f"resume={out}", "stop_on_plateau=null"])  # goes on past the plateau, to its length
     assert [r["iteration"] for r in metrics(out)] == ["1", "2", "3", "4", "5", "6"]
-    assert not (out / STOPPED_FILE).exists() and sweep.run_is_done(out, None, "iterations")
+    assert not (out / STOPPED_FILE).exists() and run_is_done(out)
 
 
 def test_goalgan_plateau_rule_waits_for_flat_curves(tmp_path):

@@ -1,17 +1,19 @@
 """recipes/keep_runs.py: the small files of each run are copied, checkpoints, Tune's folder and large files are not."""
 
 import pytest
+import torch
 
 from dcg.runs import load_runs
 from tests.recipes.recipe_files import load
 
 
-def make_run(folder, metrics="env_steps,coverage_target\n10,0.5\n"):
+def make_run(folder, metrics="env_steps,coverage_target\n10,0.5\n", cycles_done=2):
+    """A run folder of a 2-cycle run whose newest checkpoint is at ``cycles_done``."""
     folder.mkdir(parents=True)
     (folder / "metrics.csv").write_text(metrics)
-    (folder / "config.yaml").write_text("seed: 0\n")
+    (folder / "config.yaml").write_text("seed: 0\ncycles: 2\n")
     (folder / "checkpoint").mkdir()
-    (folder / "checkpoint" / "state.pt").write_bytes(b"x" * 100)
+    torch.save({"cycle": cycles_done}, folder / "checkpoint" / "state.pt")
 
 
 def test_keeps_the_small_files_of_every_run(tmp_path):
@@ -42,13 +44,26 @@ def test_a_second_call_takes_the_newer_metrics(tmp_path):
     assert (out / "mazegrid_mega_s0" / "metrics.csv").read_text().endswith("20,0.75\n")
 
 
+def test_unfinished_runs_are_kept_only_when_asked(tmp_path, capsys):
+    keep = load("keep_runs")
+    root, out = tmp_path / "results", tmp_path / "kept"
+    make_run(root / "mazegrid_vds_s0")
+    make_run(root / "mazegrid_vds_s1", cycles_done=1)  # still going, or interrupted
+    keep.main([f"root={root}", f"out={out}"])
+    assert (out / "mazegrid_vds_s0" / "metrics.csv").exists() and not (out / "mazegrid_vds_s1").exists()
+    assert "1 runs not finished, left out (unfinished=true keeps them): mazegrid_vds_s1" in capsys.readouterr().out
+    keep.main([f"root={root}", f"out={out}", "unfinished=true"])
+    assert (out / "mazegrid_vds_s1" / "metrics.csv").exists()
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
         (["root={tmp}/none", "out={tmp}/o"], r"root='.*none': expected a sweep folder, found none"),
         (["root={tmp}", "out={tmp}/o"], r"root='.*': expected run folders with a metrics.csv, found none"),
-        (["root={tmp}"], r"expected root=<sweep folder> out=<folder> \[max_mb=2\]"),
+        (["root={tmp}"], r"expected root=<sweep folder> out=<folder> \[max_mb=2\] \[unfinished=false\]"),
         (["root={tmp}", "out={tmp}/o", "max_mb=big"], r"max_mb='big': expected a number of megabytes"),
+        (["root={tmp}", "out={tmp}/o", "unfinished=yes"], r"unfinished='yes': expected true or false"),
     ],
 )
 def test_bad_arguments_are_refused_before_anything_is_written(tmp_path, argv, message):
