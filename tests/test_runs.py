@@ -17,6 +17,7 @@ from dcg.runs import (
     final_value,
     load_her_run,
     load_runs,
+    run_is_done,
     seeds_to_decide,
 )
 
@@ -145,3 +146,21 @@ def test_load_her_run_never_runs_code_from_the_folder(tmp_path):
     with pytest.raises(CheckpointError, match=r"initial_goals\.pt holds objects other than tensors"):
         load_her_run(tmp_path)
     assert not (tmp_path / "ran").exists()
+
+
+@pytest.mark.parametrize(("length_key", "step"), [("cycles", "cycle"), ("iterations", "iteration")])
+def test_run_is_done_reads_the_length_from_the_config(tmp_path, length_key, step):
+    out = tmp_path / "run"
+    assert not run_is_done(out)  # no folder, no config
+    (out / "checkpoint").mkdir(parents=True)
+    (out / "config.yaml").write_text(yaml.safe_dump({"seed": 0, length_key: 4}))
+    assert not run_is_done(out)  # no checkpoint yet
+    (out / "checkpoint" / "state.pt").write_bytes(b"not a checkpoint")
+    assert not run_is_done(out)  # one that cannot be read counts as none
+    torch.save({step: 3}, out / "checkpoint" / "state.pt")
+    assert not run_is_done(out) and run_is_done(out, length=3)
+    (out / "stopped.yaml").write_text(yaml.safe_dump({step: 3}))  # stopped on a plateau at 3
+    assert run_is_done(out)
+    torch.save({step: 4}, out / "checkpoint" / "state.pt")
+    (out / "stopped.yaml").unlink()
+    assert run_is_done(out) and run_is_done(out, None, length_key)
