@@ -459,7 +459,8 @@ class RunFolder:
             )
 
     def close(self) -> None:
-        """Ends the wandb run, if one is open, so that every logged row is written out (a no-op otherwise)."""
+        """Ends the wandb run, if one is open (a no-op otherwise). wandb's service process writes the run's files on
+        its own time: they are complete once that process has exited (``wandb.teardown()``, or at Python's exit)."""
         if self._logger is not None:
             self._logger.experiment.finish()
             self._logger = None

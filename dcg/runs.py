@@ -77,9 +77,10 @@ def run_is_done(out: Path, length: int | None = None, key: str | None = None) ->
         return False
     config = yaml.safe_load((out / "config.yaml").read_text())
     key = key or ("iterations" if "iterations" in config else "cycles")
-    done = checkpoint_step(out, key.rstrip("s"))
+    step = key.rstrip("s")  # the checkpoint's and stopped.yaml's name for it: cycle, iteration
+    done = checkpoint_step(out, step)
     if (out / STOPPED_FILE).exists():  # the recipe stopped it on a plateau (goalgan's stop_on_plateau)
-        return done >= yaml.safe_load((out / STOPPED_FILE).read_text())[key.rstrip("s")]
+        return done >= yaml.safe_load((out / STOPPED_FILE).read_text())[step]
     return done >= (length if length is not None else config[key])
 
 

@@ -46,11 +46,13 @@ def main(argv: list[str]) -> list[Path]:
     runs = run_folders(root)
     if not runs:
         raise SystemExit(f"root={str(root)!r}: expected run folders with a metrics.csv, found none.")
-    kept, going = [], [run for run in runs if not run_is_done(run)]
+    going = [run for run in runs if not run_is_done(run)]
     if going:
         action = "kept as they are" if unfinished == "true" else "left out (unfinished=true keeps them)"
         print(f"{len(going)} runs not finished, {action}: {', '.join(str(r.relative_to(root)) for r in going)}")
-        runs = runs if unfinished == "true" else [run for run in runs if run not in going]
+    if unfinished == "false":
+        runs = [run for run in runs if run not in going]
+    kept = []
     for run in runs:
         target = out / run.relative_to(root)
         target.mkdir(parents=True, exist_ok=True)

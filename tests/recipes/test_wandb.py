@@ -1,7 +1,6 @@
 """recipes/her.py with wandb=true in offline mode: the run's wandb file holds every metric it wrote to metrics.csv."""
 
 import os
-import time
 
 import pytest
 
@@ -17,16 +16,12 @@ def test_her_logs_its_metrics_to_wandb_offline(tmp_path, monkeypatch):
     out = tmp_path / "run"
     load("her").main(["cycles=2", f"out={out}", "wandb=true", "wandb_mode=offline", *TINY])
     # The run is finished, but wandb's service process writes the record log on its own time: once, on a loaded
-    # machine (CI beside two experiments), the file held only its 7-byte header when read. teardown waits for the
-    # service; the file is then read until its records are there, for at most a minute.
+    # machine (CI beside two experiments), the file held only its 7-byte header when read. teardown sends the service
+    # its teardown message and waits for the process to exit (wandb/sdk/lib/service/service_connection.py).
     wandb.teardown()
     files = list(out.glob("wandb/offline-run-*/run-*.wandb"))
     assert len(files) == 1, os.listdir(out)
-    deadline = time.monotonic() + 60
     logged = files[0].read_bytes()  # wandb's record log: metric names and JSON values are stored as they are
-    while b"coverage_target" not in logged and time.monotonic() < deadline:
-        time.sleep(1)
-        logged = files[0].read_bytes()
     rows = metrics(out)
     assert len(rows) == 2
     for name in ("coverage_space", "coverage_target", "loss_actor", "loss_critic", "relabelled"):
