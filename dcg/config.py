@@ -640,6 +640,7 @@ GOALGAN_SCHEMA = Schema(
             "batch_size": _COUNT,
             "pretrain_iterations": _COUNT,
             "disc_slope": Float(low=0, high=1, high_open=True),
+            "tanh_span": Float(low=0, high=1, low_open=True),
         },
         "pretrain_rollouts": Int(low=0),
         "pretrain_steps": _COUNT,

@@ -136,7 +136,7 @@ def build_proposer(cfg: dict, task: Task) -> GoalProposer:
         gan_batch_size=cfg["gan"]["batch_size"],
         min_episodes=cfg["trials"],
         store=cfg["store"],
-        gan_options={"disc_slope": cfg["gan"]["disc_slope"]},
+        gan_options={"disc_slope": cfg["gan"]["disc_slope"], "tanh_span": cfg["gan"]["tanh_span"]},
         seed=cfg["seed"],
     )
     if cfg["method"] == "directed_goalgan":

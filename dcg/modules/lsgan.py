@@ -15,9 +15,15 @@ the good goals. These are the defaults here: ``a = -1, b = 1, c = 1``. (Mao et a
 
 Architecture and optimisation follow the published code: generator ``noise_dim = 4`` -> 2 x 256 ReLU -> ``tanh``;
 discriminator 2 x 128 leaky ReLU (slope 0.2, ``disc_slope``) -> 1 linear score; Xavier-uniform weights, zero biases;
-RMSProp with learning rate ``1e-3`` for both nets (``alpha = 0.9``, TensorFlow's RMSProp decay). The GAN works in the
-normalised goal space ``[-1, 1]^goal_dim`` (the affine image of the box ``[low, high]``): the generator's ``tanh``
-output is that space, and the discriminator sees goals normalised the same way.
+RMSProp with learning rate ``1e-3`` for both nets (``alpha = 0.9``, TensorFlow's RMSProp decay).
+
+**Goal space.** :meth:`LSGAN.normalize` maps the box ``[low, high]`` affinely onto ``[-1, 1]^goal_dim``, the space in
+which :class:`~dcg.proposers.GoalGANProposer` measures noise and distances. The nets see that space scaled by
+``tanh_span``: the box takes ``[-tanh_span, tanh_span]`` of the generator's ``tanh`` range, and the discriminator
+sees goals scaled the same way. With the default ``1`` the box is the whole ``tanh`` range. The reference code maps
+the ``tanh`` output to the box's centre plus ``2 x`` its half-width (``curriculum/state/generator.py``,
+``StateGAN.sample_states`` with ``state_range``), so the box takes the middle half, ``tanh_span = 0.5``, and goals
+beyond it are clipped to it. :meth:`LSGAN.sample` clips to the box for either value.
 """
 
 from __future__ import annotations
@@ -159,6 +165,9 @@ class LSGAN(nn.Module):
         disc_hidden (sequence of int): the discriminator's hidden sizes (leaky ReLU). Default ``(128, 128)``.
         disc_slope (float): the negative slope of the discriminator's leaky ReLUs, in ``[0, 1)``. Default ``0.2``
             (GoalGAN's reference code, rllab-curriculum's maze experiments, uses ``0.1``).
+        tanh_span (float): the part of the generator's ``tanh`` range, ``[-tanh_span, tanh_span]``, that the box
+            takes, in ``(0, 1]``. Default ``1`` (the whole range; GoalGAN's reference code: ``0.5``, see the module's
+            docstring).
         lr (float): RMSProp's learning rate for both nets. Default ``1e-3``.
         a (float): the discriminator's target for bad and generated goals. Default ``-1``.
         b (float): its target for good goals, ``!= a``. Default ``1``.
@@ -166,8 +175,9 @@ class LSGAN(nn.Module):
         device (torch.device or str, optional): where the nets live. Default CPU.
 
     Attributes:
-        generator (nn.Sequential): noise ``[n, noise_dim]`` -> normalised goals ``[n, goal_dim]`` in ``(-1, 1)``.
-        discriminator (nn.Sequential): normalised goals -> scores ``[n, 1]``.
+        generator (nn.Sequential): noise ``[n, noise_dim]`` -> ``tanh_span`` x normalised goals ``[n, goal_dim]``,
+            in ``(-1, 1)``.
+        discriminator (nn.Sequential): ``tanh_span`` x normalised goals -> scores ``[n, 1]``.
         low, high (tensor [goal_dim]): the goal box (buffers).
 
     Examples:
@@ -194,6 +204,7 @@ class LSGAN(nn.Module):
         gen_hidden: Sequence[int] = (256, 256),
         disc_hidden: Sequence[int] = (128, 128),
         disc_slope: float = 0.2,
+        tanh_span: float = 1.0,
         lr: float = 1e-3,
         a: float = -1.0,
         b: float = 1.0,
@@ -210,6 +221,8 @@ class LSGAN(nn.Module):
             raise ValueError(f"lr must be a positive finite number, got {lr!r}.")
         if isinstance(disc_slope, bool) or not isinstance(disc_slope, (int, float)) or not 0 <= disc_slope < 1:
             raise ValueError(f"disc_slope must be a number in [0, 1), got {disc_slope!r}.")
+        if isinstance(tanh_span, bool) or not isinstance(tanh_span, (int, float)) or not 0 < tanh_span <= 1:
+            raise ValueError(f"tanh_span must be a number in (0, 1], got {tanh_span!r}.")
         a, b, c = _check_number(a, "a"), _check_number(b, "b"), _check_number(c, "c")
         if a == b:
             raise ValueError(f"a and b must differ (the targets of bad and good goals), got a = b = {a}.")
@@ -226,6 +239,7 @@ class LSGAN(nn.Module):
         self.generator = _mlp((noise_dim, *gen_hidden, goal_dim), nn.ReLU)
         self.generator.append(nn.Tanh())
         self.disc_slope = float(disc_slope)
+        self.tanh_span = float(tanh_span)
         self.discriminator = _mlp((goal_dim, *disc_hidden, 1), nn.LeakyReLU, negative_slope=self.disc_slope)
         if device is not None:
             self.to(device)
@@ -249,6 +263,10 @@ class LSGAN(nn.Module):
         low, high = self.low.to(goals.device), self.high.to(goals.device)
         return low + 0.5 * (goals + 1.0) * (high - low)
 
+    def _to_nets(self, goals: torch.Tensor) -> torch.Tensor:
+        """Goals of the box to the nets' space: :meth:`normalize` scaled by ``tanh_span``."""
+        return self.tanh_span * self.normalize(goals)
+
     def _check(self, goals: Any, name: str) -> torch.Tensor:
         if not isinstance(goals, torch.Tensor):
             raise TypeError(f"{name} must be a torch.Tensor of shape [n, {self.goal_dim}], got {type(goals).__name__}.")
@@ -271,7 +289,7 @@ class LSGAN(nn.Module):
     # -- generating and scoring -----------------------------------------------------------------------------------
     def forward(self, noise: torch.Tensor) -> torch.Tensor:
         """Generated goals in the box ``[low, high]`` for noise ``[n, noise_dim]`` (differentiable)."""
-        return self.denormalize(self.generator(noise))
+        return self.denormalize(self.generator(noise) / self.tanh_span)
 
     def sample(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """``n`` goals from the generator, ``[n, goal_dim]`` inside ``[low, high]``, on the module's device.
@@ -292,7 +310,7 @@ class LSGAN(nn.Module):
         """The discriminator's scores ``[n]`` of goals ``[n, goal_dim]`` (no gradient; near ``b``: good)."""
         goals = self._check(goals, "goals")
         with torch.no_grad():
-            return self.discriminator(self.normalize(goals)).squeeze(-1)
+            return self.discriminator(self._to_nets(goals)).squeeze(-1)
 
     # -- training -------------------------------------------------------------------------------------------------
     def train(  # type: ignore[override]
@@ -349,7 +367,7 @@ class LSGAN(nn.Module):
         index_device = generator.device if generator is not None else torch.device("cpu")
         index = torch.randint(goals.shape[0], (iterations, batch_size), generator=generator, device=index_device)
         index = index.to(self.device)
-        real = self.normalize(goals)
+        real = self._to_nets(goals)
         d_total = torch.zeros((), device=self.device)
         g_total = torch.zeros((), device=self.device)
         for it in range(iterations):
@@ -386,6 +404,7 @@ class LSGAN(nn.Module):
             "discriminator_optimizer": copy.deepcopy(self.discriminator_optimizer.state_dict()),
             "lr": self.lr,
             "constants": (self.a, self.b, self.c),
+            "tanh_span": self.tanh_span,
         }
 
     def set_extra_state(self, state: dict[str, Any]) -> None:
@@ -399,6 +418,7 @@ class LSGAN(nn.Module):
         self.discriminator_optimizer.load_state_dict(copy.deepcopy(state["discriminator_optimizer"]))
         self.lr = float(state.get("lr", self.lr))
         self.a, self.b, self.c = (float(x) for x in state.get("constants", (self.a, self.b, self.c)))
+        self.tanh_span = float(state.get("tanh_span", 1.0))  # checkpoints from before the option: the whole range
 
     def _apply(self, fn: Any, recurse: bool = True) -> LSGAN:
         module = super()._apply(fn, recurse)
@@ -412,5 +432,5 @@ class LSGAN(nn.Module):
     def extra_repr(self) -> str:
         return (
             f"goal_dim={self.goal_dim}, noise_dim={self.noise_dim}, low={self.low.tolist()}, "
-            f"high={self.high.tolist()}, lr={self.lr}, a={self.a}, b={self.b}, c={self.c}"
+            f"high={self.high.tolist()}, tanh_span={self.tanh_span}, lr={self.lr}, a={self.a}, b={self.b}, c={self.c}"
         )

@@ -165,3 +165,35 @@ def test_discriminator_slope():
     for bad in (-0.1, 1.0, "x", True):
         with pytest.raises(ValueError, match="disc_slope"):
             LSGAN(2, low=-1.0, high=1.0, disc_slope=bad)
+
+
+def test_tanh_span_is_the_reference_codes_goal_space() -> None:
+    """With ``tanh_span=0.5`` a generated goal is the box's centre plus the tanh output times the box's width (the
+    reference's ``StateGAN.sample_states``), clipped to the box, and the discriminator sees ``(goal - centre) / width``
+    (its ``train``); the default keeps the box on the whole tanh range."""
+    low, high = torch.tensor([-1.0, 0.0]), torch.tensor([3.0, 1.0])
+    centre, width = (low + high) / 2, high - low
+    _ = torch.manual_seed(0)
+    gan = LSGAN(2, low=low, high=high, tanh_span=0.5)
+    noise = torch.randn(256, 4)
+    with torch.no_grad():
+        tanh = gan.generator(noise)
+        torch.testing.assert_close(gan(noise), centre + tanh * width)
+    goals = torch.stack([torch.linspace(-1.0, 3.0, 7), torch.linspace(0.0, 1.0, 7)], dim=1)
+    with torch.no_grad():
+        expected = gan.discriminator((goals - centre) / width).squeeze(-1)
+    torch.testing.assert_close(gan.score(goals), expected)
+    sampled = gan.sample(4096, generator=torch.Generator().manual_seed(1))
+    assert bool(((sampled >= low) & (sampled <= high)).all())
+    torch.testing.assert_close(gan.denormalize(gan.normalize(goals)), goals)  # the proposer's space is unchanged
+
+    whole = LSGAN(2, low=low, high=high)
+    whole.load_state_dict(gan.state_dict())  # the span travels with the nets it was trained with
+    assert whole.tanh_span == 0.5
+    torch.testing.assert_close(whole.score(goals), expected)
+    default = LSGAN(2, low=low, high=high)
+    with torch.no_grad():  # the whole range: tanh's -1 and 1 are the box's corners
+        torch.testing.assert_close(default(noise), low + 0.5 * (default.generator(noise) + 1) * width)
+    for bad in (0.0, -0.5, 1.5, "x", True):
+        with pytest.raises(ValueError, match="tanh_span"):
+            LSGAN(2, low=low, high=high, tanh_span=bad)

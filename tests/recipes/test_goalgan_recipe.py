@@ -153,9 +153,16 @@ def test_goalgan_recipe_ppo_on_targets_of_a_gymnasium_goal_env(tmp_path):
 
 def test_goalgan_reference_options(tmp_path):
     """GoalGAN's reference choices (docs/fidelity.md) as config entries: a fixed policy std, intermediate goals and
-    on-policy states in the buffer, pretraining on the initial policy's rollouts, the discriminator's slope."""
+    on-policy states in the buffer, pretraining on the initial policy's rollouts, the discriminator's slope and the
+    box's part of the generator's tanh range."""
     goalgan = load("goalgan")
-    reference = ["policy_scale=1.0", "store=intermediate", "pretrain_policy=policy", "gan.disc_slope=0.1"]
+    reference = [
+        "policy_scale=1.0",
+        "store=intermediate",
+        "pretrain_policy=policy",
+        "gan.disc_slope=0.1",
+        "gan.tanh_span=0.5",
+    ]
     plain, on_policy = tmp_path / "plain", tmp_path / "on_policy"
     common = ["method=goalgan", "env=mazegrid", "iterations=2", *TINY, *reference]
     goalgan.main([*common, f"out={plain}"])
