@@ -10,6 +10,11 @@ OMEGA, VDS and CURROT (``recipes/her.py goals=...``) on target and on whole-spac
 Shadow Hand claims on validation coverage (area, and the mean of the last 10 cycles), from the runs under ``hand=``:
 
     python recipes/verdicts.py claims=hand hand=results/her_hand out=docs/results/verdicts_hand.md
+    python recipes/verdicts.py claims=hand hand=results/her_hand200 max_steps=125000   # at 100 thumbs-up cycles
+
+``max_steps=N`` leaves out every evaluation after ``N`` env steps, so runs of different lengths (the thumbs-up's
+Directed HER at 200 cycles, HER L2 at 100) are compared at the same budget; a run that stops short of the longest
+run of its method is left out, as without it.
 
 For each claim below, reads the complete runs of both methods (``<root>/<env>_<method>_s<seed>/metrics.csv``,
 :func:`dcg.runs.load_runs`), summarises each seed by the area under its coverage curve over env steps
@@ -203,14 +208,15 @@ def cell(mean: float, half: float) -> str:
     return f"{mean:.2f} ± {half:.2f}"
 
 
-def verdict_rows(roots: dict[str, Path], claims: list[Claim] = CLAIMS) -> list[str]:
+def verdict_rows(roots: dict[str, Path], claims: list[Claim] = CLAIMS, max_steps: float = float("inf")) -> list[str]:
     columns = ["env_steps", "coverage_space", "coverage_target"]
     cache: dict[tuple[str, str], dict] = {}
     lines = []
     for recipe, env, a, claim, b, coverage, thesis, last in claims:
         if (recipe, env) not in cache:
             root = roots.get(recipe)
-            cache[recipe, env] = complete_runs(load_runs(root, env, columns)) if root and root.exists() else {}
+            found = root is not None and root.exists()
+            cache[recipe, env] = complete_runs(load_runs(root, env, columns, max_steps=max_steps)) if found else {}
         runs = cache[recipe, env]
         head = (
             f"| {thesis} | {env} | {a} {SIGN[claim]} {b} | {coverage} | {len(runs.get(a, []))} / {len(runs.get(b, []))}"
@@ -241,12 +247,20 @@ def verdict_rows(roots: dict[str, Path], claims: list[Claim] = CLAIMS) -> list[s
 
 def main(argv: list[str]) -> str:
     args = dict(arg.split("=", 1) for arg in argv)
-    unknown = set(args) - {"her", "goalgan", "hand", "out", "claims"}
+    unknown = set(args) - {"her", "goalgan", "hand", "out", "claims", "max_steps"}
     if unknown:
-        raise SystemExit(f"unknown argument(s) {sorted(unknown)}; expected her=, goalgan=, hand=, out=, claims=")
+        raise SystemExit(
+            f"unknown argument(s) {sorted(unknown)}; expected her=, goalgan=, hand=, out=, claims=, max_steps="
+        )
     claims = args.get("claims", "thesis")
     if claims not in CLAIM_SETS:
         raise SystemExit(f"claims={claims!r}: expected one of {sorted(CLAIM_SETS)}")
+    try:
+        max_steps = float(args.get("max_steps", "inf"))
+    except ValueError:
+        max_steps = float("nan")
+    if not max_steps > 0:
+        raise SystemExit(f"max_steps={args['max_steps']!r}: expected a positive number of env steps")
     roots = {k: Path(args[k]) for k in ("her", "goalgan", "hand") if k in args}
     source = "thesis section" if claims == "thesis" else "source"
     header = [
@@ -254,7 +268,7 @@ def main(argv: list[str]) -> str:
         "p (Welch / Mann-Whitney) | verdict (Welch) |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    table = "\n".join(header + verdict_rows(roots, CLAIM_SETS[claims])) + "\n"
+    table = "\n".join(header + verdict_rows(roots, CLAIM_SETS[claims], max_steps)) + "\n"
     if "out" in args:
         Path(args["out"]).parent.mkdir(parents=True, exist_ok=True)
         Path(args["out"]).write_text(table)

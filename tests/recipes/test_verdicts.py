@@ -75,3 +75,25 @@ def test_hand_verdicts_use_the_last_10_cycles(tmp_path):
     prio = rows["4.2.3, Fig. 4.17: Directed HER Prio beats HER Targets"]
     assert "last 10: 0.28 ±" in prio and prio.count("**reproduced**") == 2  # (0.5 + seed / 20) * 5 / 10, mean 0.275
     assert "not run" in rows["4.2.2, Fig. 4.14: Directed HER loses to HER Targets"]
+
+
+def test_hand_verdicts_at_an_equal_budget(tmp_path):
+    """Directed HER run for 12 cycles against HER Targets for 6: with max_steps=6000 both are summarised over their
+    first 6 cycles (Targets ahead there, the claim's direction); over the whole runs Directed's late coverage wins."""
+    verdicts = load("verdicts")
+    for seed in range(3):
+        write_run(tmp_path, f"dcg/HandReachThumbsUp-v0_directed_s{seed}", [0.0] * 6 + [1.0] * 6, [""] * 12)
+        write_run(tmp_path, f"dcg/HandReachThumbsUp-v0_targets_s{seed}", [0.0] * 3 + [0.5 + seed / 20] * 3, [""] * 6)
+    claim = "4.2.2, Fig. 4.14: Directed HER loses to HER Targets"
+
+    def row(*extra):
+        table = verdicts.main([f"hand={tmp_path}", "claims=hand", *extra])
+        return {line.split(" | ")[0].lstrip("| "): line for line in table.splitlines()[2:]}[claim]
+
+    assert row("max_steps=6000").count("**reproduced**") == 2  # Directed's first 6 cycles cover nothing
+    assert "last 10: 0.00 ±" in row("max_steps=6000")
+    assert row().count("**contradicted**") == 2  # whole runs: Directed's last 10 cycles mostly covered
+    with pytest.raises(SystemExit, match="max_steps='-1': expected a positive number"):
+        verdicts.main([f"hand={tmp_path}", "claims=hand", "max_steps=-1"])
+    with pytest.raises(SystemExit, match="max_steps='x'"):
+        verdicts.main([f"hand={tmp_path}", "claims=hand", "max_steps=x"])
