@@ -6,9 +6,12 @@
 
 Each ``LABEL=ROOT`` argument names a setting and the sweep folder holding its runs
 (``ROOT/<env>_<method>_s<seed>/metrics.csv``). Only runs that reached ``iterations`` (the recipe's ``cycles`` for
-HER runs) count, cut there, so every setting is compared over the same budget. Per setting and seed: the area under
-the target-coverage curve over iterations (its mean height), the final target coverage, the first iteration at
-which target coverage reaches 0.5, and, for GoalGAN runs, the mean share of goals of intermediate difficulty (GOID).
+HER runs) count, cut there, so every setting is compared over the same budget; a GoalGAN run stopped on a plateau
+(``stop_on_plateau``) counts with its last evaluation carried to its configured length
+(:func:`dcg.stopping.carry_past_stop`), the carried rows left out of its mean GOID share. Per setting and seed: the
+area under the target-coverage curve over iterations (its mean height), the final target coverage, the first
+iteration at which target coverage reaches 0.5, and, for GoalGAN runs, the mean share of goals of intermediate
+difficulty (GOID).
 Then the first setting against each other by a two-sided Welch t-test over seeds (:func:`dcg.runs.compare_seeds`,
 claim "equal": "contradicted" means the settings differ at p < 0.05). Writes ``out.md`` (the tables) and
 ``out.png`` (target coverage per setting, each seed's curve below 5 seeds).
@@ -24,6 +27,7 @@ from matplotlib.figure import Figure
 from dcg.config import ConfigError, run_main
 from dcg.plotting import plot_curves, steps_to_threshold
 from dcg.runs import area_under_curve, compare_seeds, final_value
+from dcg.stopping import carry_past_stop
 
 
 def load_setting(root: Path, env: str, method: str, length: int) -> dict[int, dict[str, torch.Tensor]]:
@@ -31,7 +35,9 @@ def load_setting(root: Path, env: str, method: str, length: int) -> dict[int, di
     runs = {}
     for path in sorted(root.glob(f"{env}_{method}_s*/metrics.csv")):
         seed = path.parent.name.rsplit("_s", 1)[1]
-        rows = list(csv.DictReader(path.open()))
+        measured = list(csv.DictReader(path.open()))
+        carried = [r | {"intermediate": ""} for r in carry_past_stop(measured, path.parent)[len(measured) :]]
+        rows = measured + carried
         x_key = "iteration" if rows and "iteration" in rows[0] else "cycle"
         rows = [r for r in rows if int(r[x_key]) <= length]
         if not seed.isdigit() or not rows or int(rows[-1][x_key]) < length:

@@ -1,6 +1,7 @@
 """recipes/compare_settings.py on hand-made runs: per-seed summaries over the same budget, a clear difference found."""
 
 import pytest
+import yaml
 
 from dcg.config import ConfigError
 from tests.recipes.recipe_files import load
@@ -44,3 +45,30 @@ def test_bad_arguments(tmp_path):
         compare.main(["env=mazegrid", "method=goalgan", "iterations=9", f"a={tmp_path}", "out=o"])
     with pytest.raises(ConfigError, match="setting 'a' has 0 run"):
         compare.main(["env=mazegrid", "method=goalgan", "iterations=9", f"a={tmp_path}", f"b={tmp_path}", "out=o"])
+
+
+def test_a_run_stopped_on_a_plateau_counts_to_the_budget(tmp_path):
+    """A run that stopped on its plateau at iteration 6 of 12 is carried to 12 (its last coverage repeated), and its
+    mean GOID share is over the evaluations it made."""
+    compare = load("compare_settings")
+    for setting, stop in (("plain", None), ("stopped", 6)):
+        for seed in range(2):
+            run = tmp_path / setting / f"mazegrid_goalgan_s{seed}"
+            run.mkdir(parents=True)
+            n = 2 if stop else 4
+            lines = ["iteration,env_steps,coverage_target,intermediate"]
+            lines += [f"{3 * (i + 1)},{300 * (i + 1)},{0.5 * i},{0.3 if i == 0 else 0.1}" for i in range(n)]
+            (run / "metrics.csv").write_text("\n".join(lines) + "\n")
+            (run / "config.yaml").write_text(yaml.safe_dump({"eval_every": 3, "iterations": 12}))
+            if stop:
+                (run / "stopped.yaml").write_text(yaml.safe_dump({"iteration": stop}))
+    out = tmp_path / "cmp"
+    compare.main(
+        ["env=mazegrid", "method=goalgan", "iterations=12", f"plain={tmp_path / 'plain'}"]
+        + [f"stopped={tmp_path / 'stopped'}", f"out={out}"]
+    )
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in out.with_suffix(".md").read_text().splitlines()}
+    stopped = rows["stopped"].split(" | ")
+    assert stopped[1] == "2"  # both seeds count
+    assert "s0:0.50" in stopped[3]  # final: iteration 6's 0.5, carried to 12
+    assert "s0:0.20" in stopped[5]  # GOID over iterations 3 and 6 only: (0.3 + 0.1) / 2
