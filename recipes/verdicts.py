@@ -14,7 +14,8 @@ Shadow Hand claims on validation coverage (area, and the mean of the last 10 cyc
 
 ``max_steps=N`` leaves out every evaluation after ``N`` env steps, so runs of different lengths (the thumbs-up's
 Directed HER at 200 cycles, HER L2 at 100) are compared at the same budget; a run that stops short of the longest
-run of its method is left out, as without it.
+run of its method is left out, as without it. Two methods whose runs end at different env steps are not compared
+(the row says so and names both budgets).
 
 For each claim below, reads the complete runs of both methods (``<root>/<env>_<method>_s<seed>/metrics.csv``,
 :func:`dcg.runs.load_runs`), summarises each seed by the area under its coverage curve over env steps
@@ -223,6 +224,13 @@ def verdict_rows(roots: dict[str, Path], claims: list[Claim] = CLAIMS, max_steps
         )
         if len(runs.get(a, [])) < 2 or len(runs.get(b, [])) < 2:
             lines.append(f"{head} | | | not run (fewer than 2 complete seeds) |")
+            continue
+        ends = {m: max(float(r["env_steps"][-1]) for r in runs[m]) for m in (a, b)}
+        if ends[a] != ends[b]:  # an area or a final value over different budgets would compare unlike things
+            lines.append(
+                f"{head} | | | not compared: {a}'s runs end at {ends[a]:,.0f} env steps, {b}'s at {ends[b]:,.0f} "
+                f"(max_steps= compares them at one budget) |"
+            )
             continue
         (auc_a, fin_a), (auc_b, fin_b) = summaries(runs, a, coverage, last), summaries(runs, b, coverage, last)
         parts = []

@@ -79,7 +79,8 @@ def test_hand_verdicts_use_the_last_10_cycles(tmp_path):
 
 def test_hand_verdicts_at_an_equal_budget(tmp_path):
     """Directed HER run for 12 cycles against HER Targets for 6: with max_steps=6000 both are summarised over their
-    first 6 cycles (Targets ahead there, the claim's direction); over the whole runs Directed's late coverage wins."""
+    first 6 cycles (Targets ahead there, the claim's direction); without it the two budgets differ and the row says
+    so instead of testing."""
     verdicts = load("verdicts")
     for seed in range(3):
         write_run(tmp_path, f"dcg/HandReachThumbsUp-v0_directed_s{seed}", [0.0] * 6 + [1.0] * 6, [""] * 12)
@@ -92,7 +93,8 @@ def test_hand_verdicts_at_an_equal_budget(tmp_path):
 
     assert row("max_steps=6000").count("**reproduced**") == 2  # Directed's first 6 cycles cover nothing
     assert "last 10: 0.00 ±" in row("max_steps=6000")
-    assert row().count("**contradicted**") == 2  # whole runs: Directed's last 10 cycles mostly covered
+    assert "not compared: directed's runs end at 12,000 env steps, targets's at 6,000 (max_steps=" in row()
+    assert row("max_steps=12000") == row()  # a budget beyond the shorter runs leaves them unequal
     with pytest.raises(SystemExit, match="max_steps='-1': expected a positive number"):
         verdicts.main([f"hand={tmp_path}", "claims=hand", "max_steps=-1"])
     with pytest.raises(SystemExit, match="max_steps='x'"):
