@@ -14,8 +14,9 @@ hard and ``(R_max, 1]`` mastered, which overlap at ``R_min``; the published code
 **Scales.** The GAN works in the normalised goal space ``[-1, 1]^goal_dim`` (the box ``[low, high]`` mapped affinely),
 and so do ``noise_std`` and ``min_distance``: they are fractions of the box's half-width (for the thesis's
 ``[-1, 1]^2`` grids, plain goal units). The published values, noise std ``0.5`` and buffer distance ``0.3``, are
-absolute units of the point-mass maze, whose goal box has half-width 5; scaled to the goal space they are the
-defaults ``0.1`` and ``0.06``.
+absolute units of the point-mass maze (rllab-curriculum's ``maze_gan.py``). Its goal box has half-width 5 for maze
+id 0, which gives the defaults ``0.1`` and ``0.06``; the script itself runs maze id 11 with half-width 7, where they
+are ``0.071`` and ``0.043`` (``min_distance=0.043``, docs/fidelity.md).
 """
 
 from __future__ import annotations

@@ -17,8 +17,8 @@ trials: 5
 new_fraction: 0.7       # GAN goals : replayed goals = 70 : 30
 r_min: 0.1              # success rate <= r_min: too hard; >= r_max: mastered; in between: intermediate
 r_max: 0.9
-noise_std: 0.1          # Gaussian noise on generated goals, in half-widths of the goal box (published 0.5 of 5)
-min_distance: 0.06      # goal buffer's minimum distance, in half-widths (published 0.3 of 5)
+noise_std: 0.1          # Gaussian noise on generated goals, in half-widths of the goal box (published 0.5 of 5, maze id 0; 0.071 in maze 11)
+min_distance: 0.06      # goal buffer's minimum distance, in half-widths (published 0.3 of 5, maze id 0; 0.043 in maze 11)
 gan: {iterations: 300, batch_size: 64, pretrain_iterations: 300, disc_slope: 0.2, tanh_span: 1.0}  # reference: 300, 64, 300, 0.1, 0.5
                         # (the thesis: 3000 of 32; on MazeGrid 4 of 5 seeds reached the target with 300 x 64, 2 of 5
                         # with 3000 x 32 in 30 iterations: docs/results.md)
