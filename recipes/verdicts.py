@@ -163,6 +163,22 @@ CLAIMS = [
         "space",
         "4.1.3, Fig. 4.4: GoalGAN above PPO on CrossGrid coverage",
     ),
+    *(  # the same claims against dcg's stronger uniform baseline (feasible goals only), in no claim of the thesis
+        Claim(
+            "goalgan",
+            env,
+            a,
+            "greater",
+            "uniform_feasible",
+            "space",
+            f"({figure} against PPO on feasible goals: {name})",
+        )
+        for env, figure, a, name in (
+            ("mazegrid", "Fig. 4.5", "goalgan", "GoalGAN"),
+            ("mazegrid", "Fig. 4.5", "directed_goalgan", "Directed GoalGAN"),
+            ("crossgrid", "Fig. 4.4", "goalgan", "GoalGAN"),
+        )
+    ),
 ]
 CURRICULA = [  # issue 14: Directed HER against the goal curricula of the literature, on the grids
     Claim("her", env, "directed", "greater", b, coverage, f"dcg: Directed HER above {name} ({coverage} coverage)")

@@ -50,10 +50,13 @@ def test_goalgan_claims_alone(tmp_path):
     for seed in range(3):  # uniform PPO covers more of the maze than GoalGAN in every seed: the claim is contradicted
         write_run(tmp_path, f"mazegrid_goalgan_s{seed}", [0.0, 0.5, 1.0], [0.3, 0.5, 0.6 + seed / 100])
         write_run(tmp_path, f"mazegrid_uniform_box_s{seed}", [0.0, 0.5, 1.0], [0.5, 0.8, 0.95 + seed / 100])
+        write_run(tmp_path, f"mazegrid_uniform_feasible_s{seed}", [0.0, 0.5, 1.0], [0.2, 0.4, 0.5 + seed / 100])
     table = verdicts.main([f"goalgan={tmp_path}", "claims=goalgan"])
     rows = {line.split(" | ")[0].lstrip("| "): line for line in table.splitlines()[2:]}
-    assert all("GoalGAN" in claim or "PPO" in claim for claim in rows) and len(rows) == 5
+    assert all("GoalGAN" in claim or "PPO" in claim for claim in rows) and len(rows) == 8
     assert rows["4.1.3, Fig. 4.5: PPO greatly outperformed by GoalGAN"].count("**contradicted**") == 2
+    feasible = rows["(Fig. 4.5 against PPO on feasible goals: GoalGAN)"]  # this uniform covers less than GoalGAN
+    assert "goalgan > uniform_feasible" in feasible and feasible.count("**reproduced**") == 2
     assert "not run" in rows["4.1.3, Fig. 4.7: Directed GoalGAN better than GoalGAN, larger margin"]
 
 
