@@ -1,0 +1,60 @@
+checkpoint_every: 3
+clip_epsilon: 0.2
+clip_obs: 5.0
+critic_coef: 0.5
+device: cpu
+discriminator:
+  hidden:
+  - 64
+  - 64
+  lr: 0.001
+  steps: 100
+entropy_coef: 0.0
+env: crossgrid
+epochs: 10
+eps: 0.75
+eval_every: 3
+eval_seed: 1234
+gamma: 0.99
+gan:
+  batch_size: 64
+  disc_slope: 0.2
+  iterations: 300
+  pretrain_iterations: 300
+goals_per_iteration: 150
+hidden:
+- 64
+- 64
+iterations: 100
+keep_checkpoints: 2
+lmbda: 0.95
+lr: 0.0003
+max_grad_norm: 0.5
+method: uniform_feasible
+min_distance: 0.06
+minibatches: 32
+n_eval_space: 100
+n_eval_target: 50
+n_targets: 100
+new_fraction: 0.7
+noise_std: 0.1
+num_candidates: null
+on_policy_states: 0
+out: /work/results/goalgan/sweep/crossgrid_uniform_feasible_s0
+plateau_tolerance: 0.05
+policy_scale: learned
+ppo_loss: tanh_normal
+pretrain_policy: random
+pretrain_rollouts: 100
+pretrain_steps: 50
+progress: false
+r_max: 0.9
+r_min: 0.1
+reward_offset: 1.0
+seed: 0
+stop_on_plateau: 20
+store: mastered
+targets_file: null
+trials: 5
+wandb: false
+wandb_mode: offline
