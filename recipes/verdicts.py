@@ -3,8 +3,10 @@
     python recipes/verdicts.py her=results/her goalgan=results/goalgan out=docs/results/verdicts.md
     python recipes/verdicts.py claims=curricula her=results/her out=docs/results/verdicts_curricula.md
 
-``claims=thesis`` (the default) tests the thesis's grid claims, ``claims=goalgan`` only its GoalGAN claims (the rows
-of runs newer than the HER runs: ``python recipes/verdicts.py claims=goalgan goalgan=docs/results/runs/goalgan``);
+``claims=thesis`` (the default) tests the thesis's grid claims (the CrossGrid HER claim and the GoalGAN claims
+against a uniform baseline also against ``uniform_feasible``, dcg's stronger one); ``claims=goalgan`` only the
+GoalGAN claims (the rows of runs newer than the HER runs:
+``python recipes/verdicts.py claims=goalgan goalgan=docs/results/runs/goalgan``);
 ``claims=curricula`` tests Directed HER against MEGA,
 OMEGA, VDS and CURROT (``recipes/her.py goals=...``) on target and on whole-space coverage; ``claims=hand`` the
 Shadow Hand claims on validation coverage (area, and the mean of the last 10 cycles), from the runs under ``hand=``:
