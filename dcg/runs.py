@@ -41,12 +41,13 @@ __all__ = [
     "load_her_run",
     "load_runs",
     "run_is_done",
+    "run_table",
     "seeds_to_decide",
     "select_epoch_goals",
 ]
 
 Runs = dict[str, list[dict[str, torch.Tensor]]]
-"""``runs[method]``: one dict per seed, column name -> float tensor over the run's evaluations."""
+"""``runs[method]``: one dict per seed, column name -> float tensor over the run's evaluations (and ``"seed"``)."""
 
 
 def checkpoint_step(out: Path, step: str = "cycle") -> int:
@@ -108,7 +109,8 @@ def load_runs(
             it skipped, so that it counts as complete. Default: ``True``.
 
     Returns:
-        ``runs[method]`` = list over seeds (in seed-name order) of ``{column: tensor}``.
+        ``runs[method]`` = list over seeds (in seed order) of ``{column: tensor}``, with the run's seed under
+        ``"seed"`` (a 0-d tensor) after the columns.
 
     Examples:
         >>> import tempfile, pathlib
@@ -129,12 +131,13 @@ def load_runs(
             rows = carry_past_stop(rows, path.parent)
         rows = [r for r in rows if float(r["env_steps"]) <= max_steps]
         if rows:
-            runs[match.group(1)].append({k: torch.tensor([float(r[k] or "nan") for r in rows]) for k in columns})
+            run = {k: torch.tensor([float(r[k] or "nan") for r in rows]) for k in columns}
+            runs[match.group(1)].append(run | {"seed": torch.tensor(float(match.group(2)))})
 
     def rank(method: str) -> tuple[int, str]:
         return (list(order).index(method) if method in order else len(order), method)
 
-    return {m: runs[m] for m in sorted(runs, key=rank)}
+    return {m: sorted(runs[m], key=lambda r: float(r["seed"])) for m in sorted(runs, key=rank)}
 
 
 def complete_runs(runs: Runs) -> Runs:
@@ -231,6 +234,52 @@ def coverage_table(
     if any(len(seeds) >= MIN_SEEDS_FOR_CI for seeds in runs.values()):
         how.append(f"{MIN_SEEDS_FOR_CI} seeds or more: mean ± 95% CI (to a threshold: over the seeds that reached it).")
     return "\n".join(lines) + "\n\n" + " ".join(how) + "\n"
+
+
+def run_table(
+    runs: Runs, *, step: str = "cycle", thresholds: Sequence[float] = (0.5, 0.9), last: int = 1
+) -> str:
+    """A markdown table with one row per run: when its target coverage first rose above 0 and reached each
+    threshold, the area under its curve and its final coverage (the per-run figures of docs/results.md).
+
+    Args:
+        runs (Runs): runs with ``env_steps``, ``coverage_target``, ``seed`` and the ``step`` column.
+
+    Keyword Args:
+        step (str): the column that counts progress in the table (``"cycle"`` for HER, ``"iteration"`` for GoalGAN).
+        thresholds (sequence of float): target-coverage thresholds. Default 50% and 90%.
+        last (int): the final coverage is the run's mean over its last ``last`` evaluations. Default ``1``.
+
+    Returns:
+        the table, as markdown; ``never`` where a run did not get there. The area is :func:`area_under_curve` over
+        env steps, as ``recipes/verdicts.py`` tests it.
+
+    Examples:
+        >>> import torch
+        >>> runs = {"a": [{"cycle": torch.tensor([1.0, 2.0, 3.0]), "env_steps": torch.tensor([10.0, 20.0, 30.0]),
+        ...                "coverage_target": torch.tensor([0.0, 0.6, 1.0]), "seed": torch.tensor(3.0)}]}
+        >>> print(run_table(runs).splitlines()[2])
+        | a | 3 | 2 | 2 | 3 | 0.55 | 1.00 |
+    """
+    if not isinstance(last, int) or isinstance(last, bool) or last < 1:
+        raise ValueError(f"last must be an int >= 1, got {last!r}.")
+    name = step.replace("_", " ")
+    header = ["method", "seed", f"first {name} above 0"]
+    header += [f"{name} at {t:.0%}" for t in thresholds]
+    header += ["area (mean coverage over env steps)", "final" if last == 1 else f"mean of the last {last}"]
+    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+
+    def at(r: dict[str, torch.Tensor], hit: torch.Tensor) -> str:
+        index = hit.nonzero()
+        return f"{r[step][index[0, 0]]:,.0f}" if len(index) else "never"
+
+    for method, seeds in runs.items():
+        for r in seeds:
+            y = r["coverage_target"]
+            cells = [method, f"{r['seed']:.0f}", at(r, y > 0)] + [at(r, y >= t) for t in thresholds]
+            cells += [f"{area_under_curve(r['env_steps'], y):.2f}", f"{final_value(y, last):.2f}"]
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def curriculum_distance(

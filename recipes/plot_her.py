@@ -29,7 +29,7 @@ from dcg.envs import LAYOUTS
 from dcg.envs.gym import HAND_ENV_IDS
 from dcg.envs.hand_targets import load_hand_targets
 from dcg.plotting import plot_curves, plot_goal_snapshots, summarise_seeds
-from dcg.runs import complete_runs, coverage_table, curriculum_distance, curves, load_runs
+from dcg.runs import complete_runs, coverage_table, curriculum_distance, curves, load_runs, run_table
 
 ORDER = ("directed", "directed_prio", "targets", "l2", "uniform_box", "uniform_feasible", "uniform")
 ORDER += ("mega", "omega", "vds", "currot")  # the literature's curricula (issue 14)
@@ -108,7 +108,7 @@ def main(argv: list[str]) -> None:
     out = Path(args.get("out", "docs/results"))
     out.mkdir(parents=True, exist_ok=True)
     last = int(args.get("last", "1"))
-    columns = ("env_steps", "coverage_space", "coverage_target")
+    columns = ("cycle", "env_steps", "coverage_space", "coverage_target")
     if env in HAND_ENV_IDS:  # the curriculum table reports training success too
         columns += ("train_success",)
     runs = complete_runs(load_runs(root, env, columns, max_steps=float(args.get("max_steps", "inf")), order=ORDER))
@@ -134,6 +134,7 @@ def main(argv: list[str]) -> None:
     table = coverage_table(runs, last=last)
     (out / f"{name}_table.md").write_text(table)
     print(table)
+    (out / f"{name}_runs.md").write_text(run_table(runs, step="cycle", last=last))
 
     if env in HAND_ENV_IDS:  # how far the goals each curriculum chose are from the targets, cycle by cycle
         lines, label = curriculum_curves(root, env, {m: len(seeds[0]["env_steps"]) for m, seeds in runs.items()})
@@ -152,7 +153,7 @@ def main(argv: list[str]) -> None:
         picks = sorted({int(i) for i in torch.linspace(0, len(goals) - 1, 10).round().tolist()})
         fig = plot_goal_snapshots(env, goals, picks)
         fig.savefig(out / f"{env}_initial_goals.png", dpi=100)
-    print(f"wrote {out}/{name}_coverage.png, {name}_table.md")
+    print(f"wrote {out}/{name}_coverage.png, {name}_table.md, {name}_runs.md")
 
 
 if __name__ == "__main__":

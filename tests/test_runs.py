@@ -18,6 +18,7 @@ from dcg.runs import (
     load_her_run,
     load_runs,
     run_is_done,
+    run_table,
     seeds_to_decide,
 )
 
@@ -164,3 +165,29 @@ def test_run_is_done_reads_the_length_from_the_config(tmp_path, length_key, step
     torch.save({step: 4}, out / "checkpoint" / "state.pt")
     (out / "stopped.yaml").unlink()
     assert run_is_done(out) and run_is_done(out, None, length_key)
+
+
+def test_run_table_gives_each_run_its_row_in_seed_order(tmp_path):
+    """Seeds in numeric order (s10 after s2); the cycles and areas against a slow count of each curve."""
+    curves = {0: [0.0, 0.0, 0.3, 0.6, 0.92], 2: [0.0, 0.0, 0.0, 0.0, 0.0], 10: [0.2, 0.5, 0.9, 0.9, 1.0]}
+    for seed, ys in curves.items():
+        write_run(tmp_path, f"grid_m_s{seed}", [(c + 1, 100 * (c + 1), 0.0, y) for c, y in enumerate(ys)])
+    runs = load_runs(tmp_path, "grid", ("iteration", "env_steps", "coverage_target"))
+    assert [float(r["seed"]) for r in runs["m"]] == [0.0, 2.0, 10.0]
+    rows = run_table(runs, step="iteration", last=2).splitlines()
+    assert rows[0].startswith("| method | seed | first iteration above 0 | iteration at 50% | iteration at 90% |")
+
+    def first(ys, hit):  # the slow reference: a plain loop over the evaluations
+        for c, y in enumerate(ys):
+            if hit(y):
+                return str(c + 1)
+        return "never"
+
+    for row, (seed, ys) in zip(rows[2:], curves.items(), strict=True):
+        pairs = zip(ys[:-1], ys[1:], strict=True)
+        area = sum((a + b) / 2 for a, b in pairs) / (len(ys) - 1)  # equal steps: the trapezoids' mean
+        cells = ["m", str(seed), first(ys, lambda y: y > 0), first(ys, lambda y: y >= 0.5)]
+        cells += [first(ys, lambda y: y >= 0.9), f"{area:.2f}", f"{sum(ys[-2:]) / 2:.2f}"]
+        assert row == "| " + " | ".join(cells) + " |"
+    with pytest.raises(ValueError, match="last must be an int >= 1"):
+        run_table(runs, last=0)

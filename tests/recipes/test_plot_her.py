@@ -52,6 +52,9 @@ def test_hand_runs_give_a_table_and_a_curriculum_plot(tmp_path, capsys):
     assert all(abs(f - float(b[0])) < 0.006 for f, b in zip(first, both, strict=True))
     assert all(abs(t - float(b[-2:].mean())) < 0.006 for t, b in zip(tail, both, strict=True))
     assert rows["l2"][4].startswith("0.70; 0.70")
+    # one row per run: coverage 0.1 * (cycle - 1) first above 0 at cycle 2, never at 50%; area 0.20, last 2 0.35
+    per_run = (tmp_path / "docs" / "HandReachThumbsUp-v0_runs.md").read_text().splitlines()
+    assert "| l2 | 1 | 2 | never | never | 0.20 | 0.35 |" in per_run and len(per_run) == 2 + 4
 
 
 def test_few_seeds_draw_each_seed_and_many_a_band(tmp_path):
