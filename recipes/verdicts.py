@@ -196,6 +196,9 @@ HAND = [  # issue 12: the Shadow Hand claims, on validation coverage over the la
         (THUMBS_UP, "4.2.2, Fig. 4.14", "directed", "greater", "uniform", "Directed HER beats HER Uniform"),
         (THUMBS_UP, "4.2.2, Fig. 4.14", "directed", "less", "targets", "Directed HER loses to HER Targets"),
         (CUBE, "4.2.3, Fig. 4.17", "directed_prio", "greater", "targets", "Directed HER Prio beats HER Targets"),
+        # "manages to outperform even HER Targets": the thesis's two weaker baselines of Fig. 4.17 as well
+        (CUBE, "4.2.3, Fig. 4.17", "directed_prio", "greater", "l2", "Directed HER Prio beats HER L2"),
+        (CUBE, "4.2.3, Fig. 4.17", "directed_prio", "greater", "uniform", "Directed HER Prio beats HER Uniform"),
         (
             CUBE,
             "4.2.3, Fig. 4.17",

@@ -78,6 +78,8 @@ def test_hand_verdicts_use_the_last_10_cycles(tmp_path):
     prio = rows["4.2.3, Fig. 4.17: Directed HER Prio beats HER Targets"]
     assert "last 10: 0.28 ±" in prio and prio.count("**reproduced**") == 2  # (0.5 + seed / 20) * 5 / 10, mean 0.275
     assert "not run" in rows["4.2.2, Fig. 4.14: Directed HER loses to HER Targets"]
+    assert "| 3 / 0 |" in rows["4.2.3, Fig. 4.17: Directed HER Prio beats HER L2"]  # implied by "even HER Targets"
+    assert "not run" in rows["4.2.3, Fig. 4.17: Directed HER Prio beats HER Uniform"]
 
 
 def test_hand_verdicts_at_an_equal_budget(tmp_path):
