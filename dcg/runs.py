@@ -236,9 +236,7 @@ def coverage_table(
     return "\n".join(lines) + "\n\n" + " ".join(how) + "\n"
 
 
-def run_table(
-    runs: Runs, *, step: str = "cycle", thresholds: Sequence[float] = (0.5, 0.9), last: int = 1
-) -> str:
+def run_table(runs: Runs, *, step: str = "cycle", thresholds: Sequence[float] = (0.5, 0.9), last: int = 1) -> str:
     """A markdown table with one row per run: when its target coverage first rose above 0 and reached each
     threshold, the area under its curve and its final coverage (the per-run figures of docs/results.md).
 
