@@ -267,14 +267,14 @@ def run_table(runs: Runs, *, step: str = "cycle", thresholds: Sequence[float] = 
     header += ["area (mean coverage over env steps)", "final" if last == 1 else f"mean of the last {last}"]
     lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
 
-    def at(r: dict[str, torch.Tensor], hit: torch.Tensor) -> str:
-        index = hit.nonzero()
-        return f"{r[step][index[0, 0]]:,.0f}" if len(index) else "never"
+    def when(x: float) -> str:  # steps_to_threshold's NaN is a run that never got there
+        return "never" if math.isnan(x) else f"{x:,.0f}"
 
     for method, seeds in runs.items():
         for r in seeds:
             y = r["coverage_target"]
-            cells = [method, f"{r['seed']:.0f}", at(r, y > 0)] + [at(r, y >= t) for t in thresholds]
+            cells = [method, f"{r['seed']:.0f}", when(steps_to_threshold(r[step], (y > 0).float(), 1.0))]
+            cells += [when(steps_to_threshold(r[step], y, t)) for t in thresholds]
             cells += [f"{area_under_curve(r['env_steps'], y):.2f}", f"{final_value(y, last):.2f}"]
             lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
