@@ -43,6 +43,7 @@ __all__ = [
     "AnyOf",
     "Bool",
     "Choice",
+    "Commit",
     "ConfigError",
     "Device",
     "Entry",
@@ -264,6 +265,23 @@ class Folder(Entry):
         if not isinstance(value, str) or not value:
             return ""
         return "it is a file" if Path(value).is_file() else None
+
+
+@dataclass(frozen=True)
+class Commit(Entry):
+    """A git commit id: 40 hexadecimal digits (what ``git rev-parse HEAD`` prints).
+
+    Examples:
+        >>> from dcg.config import Commit
+        >>> Commit(optional=True).problem("0" * 40) is None, Commit().problem("main")
+        (True, '')
+    """
+
+    def expected(self) -> str:
+        return self._or_null("a commit id of 40 hexadecimal digits")
+
+    def _accepts(self, value: Any) -> bool:
+        return isinstance(value, str) and len(value) == 40 and all(c in "0123456789abcdef" for c in value)
 
 
 @dataclass(frozen=True)
@@ -555,6 +573,7 @@ _RUN = {  # evaluation, logging, checkpoints: the same in both recipes
     "wandb": Bool(),
     "wandb_mode": Choice(("offline", "online")),
     "progress": Bool(),
+    "commit": Commit(optional=True, legacy=None),  # the code's commit, recorded (recipes/confirm.py)
 }
 
 HER_SCHEMA = Schema(

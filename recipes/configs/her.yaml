@@ -66,3 +66,4 @@ keep_checkpoints: 2     # checkpoint/ and the one before: a resume falls back on
 wandb: false
 wandb_mode: offline
 progress: true
+commit: null            # the commit of the code that made the run: recorded in config.yaml, not read

@@ -16,6 +16,7 @@ from dcg.config import (
     AnyOf,
     Bool,
     Choice,
+    Commit,
     ConfigError,
     Device,
     EnvName,
@@ -71,6 +72,8 @@ def bad_value(entry, which, tmp_path) -> str:
         return "tpu"
     if isinstance(entry, AnyOf):
         return "-1"
+    if isinstance(entry, Commit):
+        return "abc123"  # hexadecimal, but not 40 digits
     raise AssertionError(f"no out-of-range value for {entry!r}")
 
 

@@ -1,0 +1,182 @@
+"""Run the pre-registered confirmatory study (docs/preregistration.md), stage by stage, and keep each run as it ends.
+
+    python recipes/confirm.py plan=true                                       # list every run, start nothing
+    python recipes/confirm.py stages=grid_her jobs=2 root=results/confirm keep=docs/results/runs/confirm
+
+Reads the plan from the YAML block of ``prereg=`` (default ``docs/preregistration.md``) and runs each stage named in
+``stages=`` (comma-separated, in the pre-registration's order; default: all of them) through ``recipes/sweep.py``,
+one sweep per group of the stage's methods that share seeds and arguments, into ``<root>/<stage>/``. Every run gets
+``commit=<the code's commit>``, so its ``config.yaml`` names the code that made it: the commit that ``git archive``
+wrote into ``recipes/commit.txt`` (run the study from a snapshot: ``git archive <commit> | tar -x -C <dir>``), or,
+in a git checkout with no uncommitted change, ``HEAD``. A checkout with changes is refused: its runs would name a
+commit whose code did not make them.
+
+With ``keep=<folder>`` the small files of every finished run are copied to ``<folder>/<stage>/`` as it finishes
+(``recipes/keep_runs.py``, every ``keep_every`` seconds, default 60, and once a sweep ends). The sweeps skip finished
+runs and resume interrupted ones, so the same command continues a study that a new machine or a killed process
+broke off. ``jobs=`` (default 1) and ``retries=`` (default 2) go to the sweep. The exit code is the first failed
+sweep's, else 0.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+import threading
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import keep_runs  # noqa: E402
+from sweep import METHOD_KEY, parse_seeds  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+COMMIT_FILE = HERE / "commit.txt"
+STAGE_KEYS = {"recipe", "env", "config", "args", "methods", "last"}
+CLAIM_KEYS = {"id", "thesis", "a", "relation", "b", "coverage", "max_steps"}
+
+
+def read_preregistration(path: str | Path) -> dict[str, Any]:
+    """The plan of a pre-registration: its one ```` ```yaml ```` block, checked.
+
+    Raises:
+        SystemExit: naming the file and what is wrong (no block or several, a stage or claim that does not fit).
+    """
+    text = Path(path).read_text()
+    blocks = re.findall(r"^```yaml\n(.*?)^```", text, flags=re.S | re.M)
+    if len(blocks) != 1:
+        raise SystemExit(f"prereg={str(path)!r}: expected one ```yaml block, found {len(blocks)}")
+    plan = yaml.safe_load(blocks[0])
+    stages = plan.get("stages") or {}
+    for name, stage in stages.items():
+        if set(stage) - STAGE_KEYS or not {"recipe", "env", "config", "methods"} <= set(stage):
+            raise SystemExit(f"prereg: stage {name!r} has keys {sorted(stage)}; expected {sorted(STAGE_KEYS)}")
+        if stage["recipe"] not in METHOD_KEY:
+            raise SystemExit(f"prereg: stage {name!r}: recipe {stage['recipe']!r} is not one of {tuple(METHOD_KEY)}")
+        for method, spec in stage["methods"].items():
+            parse_seeds(spec["seeds"])
+            if set(spec) - {"seeds", "args"}:
+                raise SystemExit(f"prereg: stage {name!r}, method {method!r}: expected seeds and args only")
+    for claim in plan.get("claims") or []:
+        if set(claim) - CLAIM_KEYS or claim.get("relation") not in ("greater", "less", "equal"):
+            raise SystemExit(
+                f"prereg: claim {claim!r} does not fit: keys {sorted(CLAIM_KEYS)}, relation greater|less|equal"
+            )
+        for side in ("a", "b"):
+            stage, _, method = claim[side].partition("/")
+            if method not in stages.get(stage, {}).get("methods", {}):
+                raise SystemExit(
+                    f"prereg: claim {claim['id']}: {side}={claim[side]!r} names no stage/method of the plan"
+                )
+        if claim["coverage"] not in ("target", "space"):
+            raise SystemExit(f"prereg: claim {claim['id']}: coverage {claim['coverage']!r} is not target or space")
+    return plan
+
+
+def sweep_groups(stage: dict[str, Any]) -> list[tuple[list[str], str, dict[str, Any]]]:
+    """The stage's methods grouped by (seeds, args), in the plan's order: one sweep each."""
+    groups: dict[tuple, tuple[list[str], str, dict[str, Any]]] = {}
+    for method, spec in stage["methods"].items():
+        args = {**(stage.get("args") or {}), **(spec.get("args") or {})}
+        key = (str(spec["seeds"]), yaml.safe_dump(args, sort_keys=True))
+        groups.setdefault(key, ([], str(spec["seeds"]), args))[0].append(method)
+    return list(groups.values())
+
+
+def code_commit() -> str:
+    """The commit of the code here: ``recipes/commit.txt`` as ``git archive`` wrote it, else a clean checkout's HEAD.
+
+    Raises:
+        SystemExit: in a checkout with uncommitted changes, or where neither tells the commit.
+    """
+    written = COMMIT_FILE.read_text().strip() if COMMIT_FILE.exists() else ""
+    if re.fullmatch(r"[0-9a-f]{40}", written):
+        return written
+    git = ["git", "-C", str(HERE.parent)]
+    try:
+        head = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run([*git, "status", "--porcelain"], capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        raise SystemExit("no commit to name: run from a `git archive` snapshot or a git checkout") from None
+    if dirty.strip():
+        raise SystemExit(
+            "this checkout has uncommitted changes, so its runs would name a commit whose code did not make them: "
+            "commit them, or run from a snapshot (git archive <commit> | tar -x -C <dir>)"
+        )
+    return head
+
+
+def _arg(value: Any) -> str:
+    return yaml.safe_dump(value, default_flow_style=True, width=10**6).strip().removesuffix("...").strip()
+
+
+def sweep_commands(plan: dict[str, Any], stages: list[str], root: Path, commit: str, jobs: int, retries: int):
+    """``(stage, argv of recipes/sweep.py)`` for every sweep of ``stages``, in order."""
+    for name in stages:
+        stage = plan["stages"][name]
+        for methods, seeds, args in sweep_groups(stage):
+            argv = [
+                f"recipe={stage['recipe']}",
+                f"env={stage['env']}",
+                f"{METHOD_KEY[stage['recipe']]}={','.join(methods)}",
+                f"seeds={seeds}",
+                f"root={root / name}",
+                f"config={stage['config']}",
+                f"jobs={jobs}",
+                f"retries={retries}",
+                f"commit={commit}",
+                *(f"{k}={_arg(v)}" for k, v in args.items()),
+            ]
+            yield name, argv
+
+
+def main(argv: list[str]) -> int:
+    args = dict(arg.split("=", 1) for arg in argv if "=" in arg)
+    known = {"prereg", "stages", "root", "keep", "jobs", "retries", "plan", "keep_every"}
+    if set(args) - known or len(args) != len(argv):
+        raise SystemExit(f"unknown argument(s) in {argv!r}; expected key=value with keys {sorted(known)}")
+    plan = read_preregistration(args.get("prereg", HERE.parent / "docs" / "preregistration.md"))
+    stages = args["stages"].split(",") if "stages" in args else list(plan["stages"])
+    unknown = [s for s in stages if s not in plan["stages"]]
+    if unknown:
+        raise SystemExit(f"stages={args['stages']!r}: {unknown} not in the plan ({', '.join(plan['stages'])})")
+    for key in ("jobs", "retries", "keep_every"):
+        if key in args and not args[key].isdigit():
+            raise SystemExit(f"{key}={args[key]!r}: expected an int >= 0")
+    root, keep = Path(args.get("root", "results/confirm")), args.get("keep")
+    commit = "0" * 40 if args.get("plan") == "true" else code_commit()
+    commands = list(sweep_commands(plan, stages, root, commit, int(args.get("jobs", 1)), int(args.get("retries", 2))))
+    if args.get("plan") == "true":
+        for name, sweep_argv in commands:
+            print(f"{name}: python recipes/sweep.py {' '.join(sweep_argv)}")
+        return 0
+
+    def keep_stage(name: str) -> None:
+        if keep and (root / name).is_dir() and keep_runs.run_folders(root / name):
+            keep_runs.main([f"root={root / name}", f"out={Path(keep) / name}"])
+
+    done = threading.Event()
+
+    def keeper(name: str) -> None:
+        while not done.wait(float(args.get("keep_every", 60))):
+            keep_stage(name)
+
+    code = 0
+    for name, sweep_argv in commands:
+        print(f"{name}: python recipes/sweep.py {' '.join(sweep_argv)}", flush=True)
+        done.clear()
+        thread = threading.Thread(target=keeper, args=(name,), daemon=True)
+        thread.start()
+        result = subprocess.run([sys.executable, str(HERE / "sweep.py"), *sweep_argv])
+        done.set()
+        thread.join()
+        keep_stage(name)
+        code = code or result.returncode
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
