@@ -31,49 +31,12 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import keep_runs  # noqa: E402
-from sweep import METHOD_KEY, parse_seeds  # noqa: E402
+from sweep import METHOD_KEY  # noqa: E402
+
+from dcg.analysis.confirmatory import read_preregistration  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 COMMIT_FILE = HERE / "commit.txt"
-STAGE_KEYS = {"recipe", "env", "config", "args", "methods", "last"}
-CLAIM_KEYS = {"id", "thesis", "a", "relation", "b", "coverage", "max_steps"}
-
-
-def read_preregistration(path: str | Path) -> dict[str, Any]:
-    """The plan of a pre-registration: its one ```` ```yaml ```` block, checked.
-
-    Raises:
-        SystemExit: naming the file and what is wrong (no block or several, a stage or claim that does not fit).
-    """
-    text = Path(path).read_text()
-    blocks = re.findall(r"^```yaml\n(.*?)^```", text, flags=re.S | re.M)
-    if len(blocks) != 1:
-        raise SystemExit(f"prereg={str(path)!r}: expected one ```yaml block, found {len(blocks)}")
-    plan = yaml.safe_load(blocks[0])
-    stages = plan.get("stages") or {}
-    for name, stage in stages.items():
-        if set(stage) - STAGE_KEYS or not {"recipe", "env", "config", "methods"} <= set(stage):
-            raise SystemExit(f"prereg: stage {name!r} has keys {sorted(stage)}; expected {sorted(STAGE_KEYS)}")
-        if stage["recipe"] not in METHOD_KEY:
-            raise SystemExit(f"prereg: stage {name!r}: recipe {stage['recipe']!r} is not one of {tuple(METHOD_KEY)}")
-        for method, spec in stage["methods"].items():
-            parse_seeds(spec["seeds"])
-            if set(spec) - {"seeds", "args"}:
-                raise SystemExit(f"prereg: stage {name!r}, method {method!r}: expected seeds and args only")
-    for claim in plan.get("claims") or []:
-        if set(claim) - CLAIM_KEYS or claim.get("relation") not in ("greater", "less", "equal"):
-            raise SystemExit(
-                f"prereg: claim {claim!r} does not fit: keys {sorted(CLAIM_KEYS)}, relation greater|less|equal"
-            )
-        for side in ("a", "b"):
-            stage, _, method = claim[side].partition("/")
-            if method not in stages.get(stage, {}).get("methods", {}):
-                raise SystemExit(
-                    f"prereg: claim {claim['id']}: {side}={claim[side]!r} names no stage/method of the plan"
-                )
-        if claim["coverage"] not in ("target", "space"):
-            raise SystemExit(f"prereg: claim {claim['id']}: coverage {claim['coverage']!r} is not target or space")
-    return plan
 
 
 def sweep_groups(stage: dict[str, Any]) -> list[tuple[list[str], str, dict[str, Any]]]:

@@ -13,6 +13,11 @@ Shadow Hand claims on validation coverage (area, and the mean of the last 10 cyc
 
     python recipes/verdicts.py claims=hand hand=results/her_hand out=docs/results/verdicts_hand.md
     python recipes/verdicts.py claims=hand hand=results/her_hand200 max_steps=125000   # at 100 thumbs-up cycles
+    python recipes/verdicts.py claims=confirm out=docs/results/verdicts_confirm.md      # the confirmatory study
+
+``claims=confirm`` is the pre-registered study: the plan of ``prereg=`` (default ``docs/preregistration.md``) and
+its kept runs under ``confirm=`` (default ``docs/results/runs/confirm``), tested as the plan declares
+(:func:`dcg.analysis.confirmatory.confirmatory_table`). Every other claim set is exploratory:
 
 ``max_steps=N`` leaves out every evaluation after ``N`` env steps, so runs of different lengths (the thumbs-up's
 Directed HER at 200 cycles, HER L2 at 100) are compared at the same budget; a run that stops short of the longest
@@ -33,6 +38,7 @@ import sys
 from pathlib import Path
 from typing import NamedTuple
 
+from dcg.analysis.confirmatory import confirmatory_table, read_preregistration
 from dcg.runs import area_under_curve, compare_seeds, complete_runs, final_value, load_runs
 
 
@@ -276,14 +282,26 @@ def verdict_rows(roots: dict[str, Path], claims: list[Claim] = CLAIMS, max_steps
 
 def main(argv: list[str]) -> str:
     args = dict(arg.split("=", 1) for arg in argv)
-    unknown = set(args) - {"her", "goalgan", "hand", "out", "claims", "max_steps"}
+    unknown = set(args) - {"her", "goalgan", "hand", "out", "claims", "max_steps", "prereg", "confirm"}
     if unknown:
         raise SystemExit(
-            f"unknown argument(s) {sorted(unknown)}; expected her=, goalgan=, hand=, out=, claims=, max_steps="
+            f"unknown argument(s) {sorted(unknown)}; expected her=, goalgan=, hand=, out=, claims=, max_steps=, "
+            "prereg=, confirm="
         )
     claims = args.get("claims", "thesis")
-    if claims not in CLAIM_SETS:
-        raise SystemExit(f"claims={claims!r}: expected one of {sorted(CLAIM_SETS)}")
+    if claims not in [*CLAIM_SETS, "confirm"]:
+        raise SystemExit(f"claims={claims!r}: expected one of {sorted([*CLAIM_SETS, 'confirm'])}")
+    if claims == "confirm":
+        prereg = Path(args.get("prereg", Path(__file__).resolve().parents[1] / "docs" / "preregistration.md"))
+        if not prereg.is_file():
+            raise SystemExit(f"prereg={str(prereg)!r}: expected the pre-registration's markdown file, found none")
+        root = Path(args.get("confirm", "docs/results/runs/confirm"))
+        table = confirmatory_table(read_preregistration(prereg), root)
+        if "out" in args:
+            Path(args["out"]).parent.mkdir(parents=True, exist_ok=True)
+            Path(args["out"]).write_text(table)
+        print(table)
+        return table
     try:
         max_steps = float(args.get("max_steps", "inf"))
     except ValueError:

@@ -1,0 +1,1 @@
+"""The analysis of runs: statistics of confirmatory comparisons."""
