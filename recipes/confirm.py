@@ -14,7 +14,8 @@ commit whose code did not make them.
 With ``keep=<folder>`` the small files of every finished run are copied to ``<folder>/<stage>/`` as it finishes
 (``recipes/keep_runs.py``, every ``keep_every`` seconds, default 60, and once a sweep ends). The sweeps skip finished
 runs and resume interrupted ones, so the same command continues a study that a new machine or a killed process
-broke off. ``jobs=`` (default 1) and ``retries=`` (default 2) go to the sweep. The exit code is the first failed
+broke off: a seed whose run is kept complete under ``keep`` is not run again (the plan lists what is left).
+``jobs=`` (default 1) and ``retries=`` (default 2) go to the sweep. The exit code is the first failed
 sweep's, else 0.
 """
 
@@ -33,19 +34,37 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import keep_runs  # noqa: E402
 from sweep import METHOD_KEY  # noqa: E402
 
-from dcg.analysis.confirmatory import read_preregistration  # noqa: E402
+from dcg.analysis.confirmatory import parse_seeds, read_preregistration, study_runs  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 COMMIT_FILE = HERE / "commit.txt"
 
 
-def sweep_groups(stage: dict[str, Any]) -> list[tuple[list[str], str, dict[str, Any]]]:
-    """The stage's methods grouped by (seeds, args), in the plan's order: one sweep each."""
+def seed_ranges(seeds: list[int]) -> str:
+    """``[0, 1, 2, 5]`` as ``"0-2,5"`` (the sweep's ``seeds=``)."""
+    parts, start = [], None
+    for i, seed in enumerate(seeds):
+        start = seed if start is None else start
+        if i + 1 == len(seeds) or seeds[i + 1] != seed + 1:
+            parts.append(str(seed) if seed == start else f"{start}-{seed}")
+            start = None
+    return ",".join(parts)
+
+
+def sweep_groups(name: str, stage: dict[str, Any], keep: Path | None) -> list[tuple[list[str], str, dict[str, Any]]]:
+    """The stage's methods grouped by (seeds left to run, args), in the plan's order: one sweep each.
+
+    A seed whose run is kept complete under ``keep`` is left out: a new machine has only the kept runs, and running
+    one again would overwrite what was kept.
+    """
     groups: dict[tuple, tuple[list[str], str, dict[str, Any]]] = {}
     for method, spec in stage["methods"].items():
         args = {**(stage.get("args") or {}), **(spec.get("args") or {})}
-        key = (str(spec["seeds"]), yaml.safe_dump(args, sort_keys=True))
-        groups.setdefault(key, ([], str(spec["seeds"]), args))[0].append(method)
+        seeds = study_runs(keep, name, stage, method)[1] if keep else parse_seeds(spec["seeds"])
+        if not seeds:
+            continue
+        key = (seed_ranges(seeds), yaml.safe_dump(args, sort_keys=True))
+        groups.setdefault(key, ([], key[0], args))[0].append(method)
     return list(groups.values())
 
 
@@ -76,11 +95,13 @@ def _arg(value: Any) -> str:
     return yaml.safe_dump(value, default_flow_style=True, width=10**6).strip().removesuffix("...").strip()
 
 
-def sweep_commands(plan: dict[str, Any], stages: list[str], root: Path, commit: str, jobs: int, retries: int):
-    """``(stage, argv of recipes/sweep.py)`` for every sweep of ``stages``, in order."""
+def sweep_commands(
+    plan: dict[str, Any], stages: list[str], root: Path, commit: str, jobs: int, retries: int, keep: Path | None
+):
+    """``(stage, argv of recipes/sweep.py)`` for every sweep of ``stages`` with runs left to do, in order."""
     for name in stages:
         stage = plan["stages"][name]
-        for methods, seeds, args in sweep_groups(stage):
+        for methods, seeds, args in sweep_groups(name, stage, keep):
             argv = [
                 f"recipe={stage['recipe']}",
                 f"env={stage['env']}",
@@ -111,7 +132,8 @@ def main(argv: list[str]) -> int:
             raise SystemExit(f"{key}={args[key]!r}: expected an int >= 0")
     root, keep = Path(args.get("root", "results/confirm")), args.get("keep")
     commit = "0" * 40 if args.get("plan") == "true" else code_commit()
-    commands = list(sweep_commands(plan, stages, root, commit, int(args.get("jobs", 1)), int(args.get("retries", 2))))
+    jobs, retries = int(args.get("jobs", 1)), int(args.get("retries", 2))
+    commands = list(sweep_commands(plan, stages, root, commit, jobs, retries, Path(keep) if keep else None))
     if args.get("plan") == "true":
         for name, sweep_argv in commands:
             print(f"{name}: python recipes/sweep.py {' '.join(sweep_argv)}")
