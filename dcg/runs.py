@@ -18,6 +18,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal, NamedTuple
 
+import numpy as np
 import torch
 import yaml
 from scipy import stats
@@ -411,11 +412,11 @@ def compare_seeds(
 ) -> Comparison:
     """A verdict on the claim "method a is ``claim`` than method b" from one value per seed of each.
 
-    The test is two-sided: Welch's t-test (unequal variances) or the Mann-Whitney U test. With ``p < alpha`` the
-    claim is ``"reproduced"`` if the difference points the claimed way and ``"contradicted"`` if it points the
-    other way (for ``claim="equal"`` a significant difference contradicts it); otherwise it is ``"not decided"``
-    (a claim of no difference is never reproduced by a test that fails to reject). Two sets of identical constant
-    values have ``p = 1``; two different constants ``p = 0``.
+    The test is two-sided: Welch's t-test (unequal variances) or the Mann-Whitney U test (its exact permutation
+    distribution, ties included). With ``p < alpha`` the claim is ``"reproduced"`` if the difference points the
+    claimed way and ``"contradicted"`` if it points the other way (for ``claim="equal"`` a significant difference
+    contradicts it); otherwise it is ``"not decided"`` (a claim of no difference is never reproduced by a test that
+    fails to reject). Two sets of identical constant values have ``p = 1``; two different constants ``p = 0``.
 
     Args:
         a, b (sequence of float): one value per seed (e.g. :func:`area_under_curve` of each seed's curve).
@@ -451,7 +452,10 @@ def compare_seeds(
     elif test == "welch":
         p = float(stats.ttest_ind(a_t.numpy(), b_t.numpy(), equal_var=False).pvalue)
     else:
-        p = float(stats.mannwhitneyu(a_t.numpy(), b_t.numpy(), alternative="two-sided").pvalue)
+        # the permutation distribution of U (exact where there are at most 100,000 splits): with ties, scipy's
+        # default falls back on the normal approximation, whose p can be below what the exact test can reach
+        method = stats.PermutationMethod(n_resamples=100_000, rng=np.random.default_rng(0))
+        p = float(stats.mannwhitneyu(a_t.numpy(), b_t.numpy(), alternative="two-sided", method=method).pvalue)
     if p < alpha:
         claimed = {"greater": diff > 0, "less": diff < 0, "equal": False}[claim]
         verdict = "reproduced" if claimed else "contradicted"

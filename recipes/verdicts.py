@@ -188,14 +188,14 @@ CLAIMS = [
         )
     ),
 ]
-CURRICULA = [  # issue 14: Directed HER against the goal curricula of the literature, on the grids
+CURRICULA = [  # dcg: Directed HER against the goal curricula of the literature, on the grids
     Claim("her", env, "directed", "greater", b, coverage, f"dcg: Directed HER above {name} ({coverage} coverage)")
     for env in ("crossgrid", "mazegrid")
     for b, name in (("mega", "MEGA"), ("omega", "OMEGA"), ("vds", "VDS"), ("currot", "CURROT"))
     for coverage in ("target", "space")
 ]
 THUMBS_UP, CUBE = "dcg/HandReachThumbsUp-v0", "dcg/HandBlockRotateX-v0"
-HAND = [  # issue 12: the Shadow Hand claims, on validation coverage over the last 10 cycles
+HAND = [  # the Shadow Hand claims, on validation coverage over the last 10 cycles
     Claim("hand", env, a, claim, b, "target", f"{section}: {text}", last=10)
     for env, section, a, claim, b, text in (
         (THUMBS_UP, "4.2.2, Fig. 4.14", "directed", "greater", "l2", "Directed HER beats HER L2"),

@@ -62,7 +62,7 @@ def test_goalgan_claims_alone(tmp_path):
 
 def test_verdicts_refuses_an_unknown_claim_set(tmp_path):
     verdicts = load("verdicts")
-    expected = r"claims='nope': expected one of \['curricula', 'goalgan', 'hand', 'thesis'\]"
+    expected = r"claims='nope': expected one of \['confirm', 'curricula', 'goalgan', 'hand', 'thesis'\]"
     with pytest.raises(SystemExit, match=expected):
         verdicts.main([f"her={tmp_path}", "claims=nope"])
 
