@@ -2,7 +2,7 @@
 
     python recipes/compare_settings.py env=mazegrid method=goalgan iterations=30 \
         "ref 300x64=results/goalgan/gan300x64" "thesis 3000x32=results/goalgan/gan3000x32" \
-        out=docs/results/mazegrid_gan_iterations
+        out=docs/results/gan_training_length/mazegrid_gan_iterations
 
 Each ``LABEL=ROOT`` argument names a setting and the sweep folder holding its runs
 (``ROOT/<env>_<method>_s<seed>/metrics.csv``). Only runs that reached ``iterations`` (the recipe's ``cycles`` for

@@ -1,19 +1,21 @@
-"""The verdict table of docs/results.md: each thesis claim on the grids, tested over seeds.
+"""The verdict tables of docs/results.md: each thesis claim, tested over seeds.
 
-    python recipes/verdicts.py her=results/her goalgan=results/goalgan out=docs/results/verdicts.md
-    python recipes/verdicts.py claims=curricula her=results/her out=docs/results/verdicts_curricula.md
+    python recipes/verdicts.py claims=confirm                                      # the confirmatory study
+    python recipes/verdicts.py claims=goalgan goalgan=docs/results/runs/goalgan    # the GoalGAN rows
+    python recipes/verdicts.py claims=hand hand=docs/results/runs/her_hand         # the cube rows
+    python recipes/verdicts.py claims=hand hand=docs/results/runs/her_hand200 max_steps=125000   # 100 thumbs-up cycles
+    python recipes/verdicts.py claims=curricula her=docs/results/runs/her          # MEGA, OMEGA, VDS, CURROT
+    python recipes/verdicts.py her=results/her goalgan=results/goalgan out=verdicts.md   # also written to a file
+
+docs/results.md and the pages of docs/studies/ embed the output of such commands between
+``<!-- generated: <command> -->`` and ``<!-- end generated -->``, and ``tests/test_docs_tables.py`` checks that
+each block equals its command's output.
 
 ``claims=thesis`` (the default) tests the thesis's grid claims (the CrossGrid HER claim and the GoalGAN claims
 against a uniform baseline also against ``uniform_feasible``, dcg's stronger one); ``claims=goalgan`` only the
-GoalGAN claims (the rows of runs newer than the HER runs:
-``python recipes/verdicts.py claims=goalgan goalgan=docs/results/runs/goalgan``);
-``claims=curricula`` tests Directed HER against MEGA,
+GoalGAN claims; ``claims=curricula`` tests Directed HER against MEGA,
 OMEGA, VDS and CURROT (``recipes/her.py goals=...``) on target and on whole-space coverage; ``claims=hand`` the
-Shadow Hand claims on validation coverage (area, and the mean of the last 10 cycles), from the runs under ``hand=``:
-
-    python recipes/verdicts.py claims=hand hand=results/her_hand out=docs/results/verdicts_hand.md
-    python recipes/verdicts.py claims=hand hand=results/her_hand200 max_steps=125000   # at 100 thumbs-up cycles
-    python recipes/verdicts.py claims=confirm out=docs/results/verdicts_confirm.md      # the confirmatory study
+Shadow Hand claims on validation coverage (area, and the mean of the last 10 cycles), from the runs under ``hand=``.
 
 ``claims=confirm`` is the pre-registered study: the plan of ``prereg=`` (default ``docs/preregistration.md``) and
 its kept runs under ``confirm=`` (default ``docs/results/runs/confirm``), tested as the plan declares
@@ -188,14 +190,14 @@ CLAIMS = [
         )
     ),
 ]
-CURRICULA = [  # issue 14: Directed HER against the goal curricula of the literature, on the grids
+CURRICULA = [  # dcg's extension: Directed HER against the goal curricula of the literature, on the grids
     Claim("her", env, "directed", "greater", b, coverage, f"dcg: Directed HER above {name} ({coverage} coverage)")
     for env in ("crossgrid", "mazegrid")
     for b, name in (("mega", "MEGA"), ("omega", "OMEGA"), ("vds", "VDS"), ("currot", "CURROT"))
     for coverage in ("target", "space")
 ]
 THUMBS_UP, CUBE = "dcg/HandReachThumbsUp-v0", "dcg/HandBlockRotateX-v0"
-HAND = [  # issue 12: the Shadow Hand claims, on validation coverage over the last 10 cycles
+HAND = [  # the Shadow Hand claims, on validation coverage over the last 10 cycles
     Claim("hand", env, a, claim, b, "target", f"{section}: {text}", last=10)
     for env, section, a, claim, b, text in (
         (THUMBS_UP, "4.2.2, Fig. 4.14", "directed", "greater", "l2", "Directed HER beats HER L2"),
@@ -211,7 +213,7 @@ HAND = [  # issue 12: the Shadow Hand claims, on validation coverage over the la
             "directed_prio",
             "greater",
             "directed",
-            "plain Directed HER fails where Prio learns",
+            "Directed HER Prio above plain Directed HER (the thesis: plain Directed HER fails)",
         ),
     )
 ]

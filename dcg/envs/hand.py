@@ -492,7 +492,7 @@ class HandBlockRotateXEnv(_HandFixes, _BlockBase):
             that 75 steps at 5 substeps are 0.75 s of simulated time (3 s at 20). The thesis ran the cube with
             upstream's 20 and the position counted (``target_position="fixed"``), as
             ``recipes/configs/her_hand_block.yaml`` does: at 5 no HER run turned the cube to a validation goal in
-            40 cycles (docs/results.md).
+            40 cycles (docs/studies/cube-time-step.md).
         relative_control (bool): absolute (default ``False``) or relative control.
         target_position (str): ``"ignore"`` (default) or ``"fixed"`` (the goal position counts too).
         distance_threshold (float): position threshold in metres. Default ``0.05`` (thesis Table 4.4).

@@ -10,9 +10,9 @@ def test_her_uniform_learns_crossgrid(tmp_path):
     """HER with uniform goals on the grid settings covers more of CrossGrid after 45,000 env steps than at the start.
 
     Three seeds (about 3 to 4 minutes on one core): a single seed's coverage at this budget ranges from 0.1 to 0.65
-    (seeds 0-2 of session 3 reached 0.25, 0.44 and 0.25 from about 0.14), so one seed at a threshold is a coin toss.
-    With baselines' defaults (recipes/configs/her.yaml) coverage stays below 0.2 at this budget (docs/results.md,
-    "Choosing the grid settings").
+    (seeds 0-2 reached 0.25, 0.44 and 0.25 from about 0.14), so one seed at a threshold is a coin toss.
+    With baselines' defaults (recipes/configs/her.yaml) coverage stays below 0.2 at this budget
+    (docs/studies/grid-settings.md).
     """
     first, last = [], []
     for seed in range(3):
