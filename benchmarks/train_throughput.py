@@ -409,7 +409,7 @@ def main() -> None:
     updates = cfg["updates"]
     cycles_per_round = cfg["eval_every"]  # one evaluation per round, as in the recipe's loop
     micro_n = 20 if quick else 60
-    # (label, n_envs, updates per cycle): the recipe's config, then (full run) the brief's 2 episodes per cycle and
+    # (label, n_envs, updates per cycle): the recipe's config, then (full run) 2 episodes per cycle and
     # baselines' ratio of updates to collector steps (40 updates per 2 x 50-step episodes: 120 per 150-step cycle)
     settings = [(f"recipe ({n_envs} envs, {updates} updates)", n_envs, updates)]
     if not quick:
