@@ -32,7 +32,7 @@ from dcg.plotting import plot_curves, plot_goal_snapshots, summarise_seeds
 from dcg.runs import complete_runs, coverage_table, curriculum_distance, curves, load_runs, run_table
 
 ORDER = ("directed", "directed_prio", "targets", "l2", "uniform_box", "uniform_feasible", "uniform")
-ORDER += ("mega", "omega", "vds", "currot")  # the literature's curricula (issue 14)
+ORDER += ("mega", "omega", "vds", "currot")  # the literature's curricula
 
 
 def curriculum_curves(root: Path, env: str, cycles: dict[str, int]) -> tuple[dict, str]:

@@ -12,9 +12,9 @@ with the tiny settings of ``tests/recipes/test_her_recipe.py`` and ``tests/recip
 Every column but the times (``wall_s``, ``time_*``) must come out the same: the counts (cycles, steps, updates, goal
 buffer sizes) and the coverages and success rates (shares of a fixed number of goals) as text, the losses and
 accuracies to float32 rounding (relative 1e-5, absolute 1e-6). The same random draws in the same order give the same
-floats on one CPU, but not across CPUs: the reference files were written on the machine of session 6, and on the
-AMD EPYC of session 8 the losses differed from them by 1e-7 relative (the last bits of a float32; matrix products
-take other kernels on another instruction set) while every count, coverage and success rate was the same.
+floats on one CPU, but not across CPUs: on an AMD EPYC other than the CPU that wrote the reference files, the losses
+differed from them by 1e-7 relative (the last bits of a float32; matrix products take other kernels on another
+instruction set) while every count, coverage and success rate was the same.
 """
 
 import csv
