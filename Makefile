@@ -34,9 +34,9 @@ lint: setup
 	$(VENV)/bin/ruff format --check .
 
 pictures: setup
-	$(PY) -m dcg.plotting --out docs
+	$(PY) -m dcg.analysis.plotting --out docs
 
 # The Shadow Hand pictures of docs/hand/ (headless MuJoCo through EGL; installs Debian's libegl1 if it is missing).
 hand-pictures: setup
 	@ldconfig -p | grep -q libEGL.so.1 || (apt-get update -q && apt-get install -y -q libegl1)
-	MUJOCO_GL=egl $(PY) -m dcg.envs.hand_render --out docs/hand
+	MUJOCO_GL=egl $(PY) -m dcg.analysis.hand_render --out docs/hand

@@ -12,7 +12,7 @@ the shared machine hits every peer alike):
    ``build_task``, ``build_proposer``, ``make_env``, ``build_agent``, ``build_buffer``, ``make_eval_env`` and
    ``make_collector`` build it; each cycle takes a collector batch, ``store`` files it, ``train`` runs the updates,
    and every ``eval_every`` cycles ``evaluate`` and ``train_metrics`` make the metrics row that
-   :class:`dcg.run_folder.RunFolder` writes, as in the recipe's ``main``. Reported: env steps/s, updates/s and
+   :class:`dcg.harness.run_folder.RunFolder` writes, as in the recipe's ``main``. Reported: env steps/s, updates/s and
    where the time goes: gradient updates (buffer sample + loss + backward + optimiser steps + soft update; the
    buffer's ``sample`` is wrapped to time it apart from ``her.update``) against collection, bookkeeping
    (``her.store``: trajectory ids, initial goals, proposer, normalisers, buffer extend) and evaluation + logging.
@@ -37,7 +37,7 @@ Denormals: after about 600 updates a quarter of Adam's first-moment entries of t
 gradients, decaying by 0.9 per step) are subnormal floats, and the update slows by up to about 15 %; the floor, trained
 on random tensors, never gets there. So that this training-state effect does not pollute the comparisons, the script
 calls ``torch.set_flush_denormal(True)`` for every peer (values below 1.2e-38 become 0), as ``recipes/her.py`` does
-(:func:`dcg.run_folder.seed_process`); ``--keep-denormals`` measures without it.
+(:func:`dcg.harness.run_folder.seed_process`); ``--keep-denormals`` measures without it.
 
 Prints the figures, then one line per ratio (containing "ratio" and the peer's name) with its goal: at least 80 %
 of the dcg loop's time in gradient updates, a dcg update within 1.2x of the floor's time, and dcg's loop at
@@ -70,7 +70,7 @@ from recipe_files import load_recipe  # benchmarks/ is on sys.path when this fil
 from torch import nn
 
 import dcg  # noqa: F401  (registers dcg/CrossGrid-v0)
-from dcg.run_folder import RunFolder
+from dcg.harness.run_folder import RunFolder
 
 her = load_recipe("her")
 ENV = "crossgrid"

@@ -8,13 +8,13 @@ Each ``LABEL=ROOT`` argument names a setting and the sweep folder holding its ru
 (``ROOT/<env>_<method>_s<seed>/metrics.csv``). Only runs that reached ``iterations`` (the recipe's ``cycles`` for
 HER runs) count, cut there, so every setting is compared over the same budget; a GoalGAN run stopped on a plateau
 (``stop_on_plateau``) counts with its last evaluation carried to its configured length
-(:func:`dcg.stopping.carry_past_stop`), the carried rows left out of its mean GOID share. Per setting and seed: the
-area under the target-coverage curve over iterations (its mean height), the final target coverage, the first
+(:func:`dcg.harness.stopping.carry_past_stop`), the carried rows left out of its mean GOID share. Per setting and seed:
+the area under the target-coverage curve over iterations (its mean height), the final target coverage, the first
 iteration at which target coverage reaches 0.5, and, for GoalGAN runs, the mean share of goals of intermediate
 difficulty (GOID).
-Then the first setting against each other by a two-sided Welch t-test over seeds (:func:`dcg.runs.compare_seeds`,
-claim "equal": "contradicted" means the settings differ at p < 0.05). Writes ``out.md`` (the tables) and
-``out.png`` (target coverage per setting, each seed's curve below 5 seeds).
+Then the first setting against each other by a two-sided Welch t-test over seeds
+(:func:`dcg.analysis.runs.compare_seeds`, claim "equal": "contradicted" means the settings differ at p < 0.05). Writes
+``out.md`` (the tables) and ``out.png`` (target coverage per setting, each seed's curve below 5 seeds).
 """
 
 import csv
@@ -24,10 +24,10 @@ from pathlib import Path
 import torch
 from matplotlib.figure import Figure
 
-from dcg.config import ConfigError, run_main
-from dcg.plotting import plot_curves, steps_to_threshold
-from dcg.runs import area_under_curve, compare_seeds, final_value
-from dcg.stopping import carry_past_stop
+from dcg.analysis.plotting import plot_curves, steps_to_threshold
+from dcg.analysis.runs import area_under_curve, compare_seeds, final_value
+from dcg.harness.config import ConfigError, run_main
+from dcg.harness.stopping import carry_past_stop
 
 
 def load_setting(root: Path, env: str, method: str, length: int) -> dict[int, dict[str, torch.Tensor]]:

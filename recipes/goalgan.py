@@ -4,8 +4,8 @@
     python recipes/goalgan.py method=directed_goalgan env=mazegrid seed=2 iterations=30
     python recipes/goalgan.py resume=results/goalgan/crossgrid_goalgan_s0     # continue an interrupted run
 
-Every config entry is checked (``dcg.config.GOALGAN_SCHEMA``) before anything is written: a bad value stops the run
-with one line naming it, exit code 2. ``resume=<dir>`` goes on in ``<dir>`` (a moved or copied run folder too) from
+Every config entry is checked (``recipe_schemas.GOALGAN_SCHEMA``) before anything is written: a bad value stops the
+run with one line naming it, exit code 2. ``resume=<dir>`` goes on in ``<dir>`` (a moved or copied run folder too) from
 its newest checkpoint that can be read; ``keep_checkpoints`` of them are kept (default 2: ``checkpoint/`` and
 ``checkpoint.iteration<n>/``), so a damaged newest one falls back on the one before (the log says which iteration
 it restarts from). Checkpoints are read as tensors and plain containers only, never code.
@@ -13,7 +13,7 @@ it restarts from). Checkpoints are read as tensors and plain containers only, ne
 Each iteration (Algorithm 2 / 3) the proposer holds a goal set of ``goals_per_iteration`` goals (GAN goals mixed
 70:30 with replayed mastered goals; Directed GoalGAN keeps the ``eps`` best-rated of more candidates). A stock
 TorchRL ``Collector`` over ``TransformedEnv(<env of goals_per_iteration envs>, ResetGoal(proposer))`` gives every goal
-one episode per batch (the env comes from ``dcg.tasks.make_task``: a grid, where GoalGAN's methods run, or, for
+one episode per batch (the env comes from ``dcg.harness.tasks.make_task``: a grid, where GoalGAN's methods run, or, for
 ``method=uniform`` / ``targets``, any gymnasium GoalEnv id with a ``targets_file``; on a grid PPO's uniform goals
 are ``uniform_box``, the whole box as in the thesis, or ``uniform_feasible``); each batch trains PPO
 (``GAE``, then the clipped PPO loss: TorchRL's ``ClipPPOLoss`` or, by default, the same losses from plain tensors,
@@ -25,13 +25,14 @@ coverage of a whole-space and a target goal set is measured. Writes to ``out``: 
 (coverage, labels, losses and the seconds spent collecting, in PPO, in the GAN and evaluating), ``goals.pt`` (each
 iteration's labelled goals, for the goal-development pictures of ``recipes/plot_goalgan.py``) and ``checkpoint/``.
 With ``stop_on_plateau=<n>`` a run stops before ``iterations`` once both coverages stayed within ``plateau_tolerance``
-for ``n`` iterations (``dcg.stopping``): it writes its checkpoint and ``stopped.yaml``, a resume of it does nothing
-unless given ``stop_on_plateau=null``, and ``dcg.runs.load_runs`` carries its last evaluation to ``iterations``.
+for ``n`` iterations (``dcg.harness.stopping``): it writes its checkpoint and ``stopped.yaml``, a resume of it does
+nothing unless given ``stop_on_plateau=null``, and ``dcg.analysis.runs.load_runs`` carries its last evaluation to
+``iterations``.
 
 The script reads top to bottom: the config, the pieces (``build_task``, ``build_proposer``, ``make_env``,
 ``build_agent``), the checkpoint's contents, PPO on a batch (``ppo_update``), ``evaluate`` and the curriculum's
 metrics, then ``main`` with the loop. The run folder (config, metrics rows, checkpoint, resume) is
-:class:`dcg.run_folder.RunFolder`'s.
+:class:`dcg.harness.run_folder.RunFolder`'s.
 """
 
 import logging
@@ -53,8 +54,11 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 from tqdm import tqdm
 
-from dcg.config import GOALGAN_SCHEMA, load_config, run_main
 from dcg.evaluation import coverage
+from dcg.harness.config import load_config, run_main
+from dcg.harness.run_folder import RunFolder
+from dcg.harness.stopping import STOPPED_FILE, plateau_reached
+from dcg.harness.tasks import Task, make_task
 from dcg.modules import FixedNormalScale, NormalizedInput, RunningNormalizer, TargetDiscriminator, normalized_input
 from dcg.objectives import TanhNormalPPOLoss
 from dcg.proposers import (
@@ -67,14 +71,12 @@ from dcg.proposers import (
     GoalProposer,
     TargetGoalProposer,
 )
-from dcg.run_folder import RunFolder
-from dcg.stopping import STOPPED_FILE, plateau_reached
-from dcg.tasks import UNIFORM_GOALS, Task, make_task
 from dcg.transforms import ResetGoal
+
+from recipe_schemas import GOALGAN_SCHEMA  # recipes/recipe_schemas.py, beside this script
 
 logger = logging.getLogger(__name__)
 
-METHODS = ("goalgan", "directed_goalgan", "targets", *UNIFORM_GOALS)
 METRICS = [
     "iteration",
     "env_steps",

@@ -15,8 +15,8 @@ proposers set the env's goal through its ``goal`` attribute. The reward is the e
 ``0`` for the Maze envs: read off the env, see ``dcg.reward.GoalEnvReward``) and the critic's targets are clipped to
 its range over ``1 - gamma``.
 
-Every config entry is checked (``dcg.config.HER_SCHEMA``) before anything is written: a bad value stops the run with
-one line naming it, exit code 2. ``resume=<dir>`` goes on in ``<dir>`` (a moved or copied run folder too) from its
+Every config entry is checked (``recipe_schemas.HER_SCHEMA``) before anything is written: a bad value stops the run
+with one line naming it, exit code 2. ``resume=<dir>`` goes on in ``<dir>`` (a moved or copied run folder too) from its
 newest checkpoint that can be read: ``keep_checkpoints`` of them are kept (``checkpoint/`` and the previous ones,
 ``checkpoint.cycle<n>/``; 2 by default, 1 in the hand configs, whose 1M-transition buffers take about 1 GB each),
 so a damaged newest one falls back on the one before (the log says which cycle it restarts from, and the metrics
@@ -24,7 +24,7 @@ rows after it are dropped). Checkpoints are read as tensors and plain containers
 
 Each cycle collects ``n_envs`` episodes in parallel with a stock TorchRL ``Collector`` over
 ``TransformedEnv(<env>, ResetGoal(proposer))`` (``<env>``: a batched grid env, or for a gymnasium GoalEnv id a
-``GoalEnvBatch``, or a ``ParallelEnv`` of ``workers`` of them; see ``dcg.tasks``), stores them in a
+``GoalEnvBatch``, or a ``ParallelEnv`` of ``workers`` of them; see ``dcg.harness.tasks``), stores them in a
 ``TensorDictReplayBuffer`` whose ``HindsightSampler`` + ``HindsightRelabel`` replay future achieved goals, and runs
 ``updates`` DDPG steps
 (``HERDDPGLoss``: TorchRL's ``DDPGLoss`` with clipped targets and an action penalty). The proposer sees each
@@ -62,7 +62,7 @@ agent's critic or actor (``agent_functions``).
 The script reads top to bottom: the config, the pieces (``build_task``, ``build_proposer``, ``make_env``,
 ``build_agent``, ``build_buffer``), the checkpoint's contents, the steps of a cycle (``store``, ``update`` /
 ``train``, ``evaluate``), then ``main`` with the loop. The run folder (config, metrics rows, checkpoint, resume) is
-:class:`dcg.run_folder.RunFolder`'s; ``benchmarks/train_throughput.py`` times these same functions.
+:class:`dcg.harness.run_folder.RunFolder`'s; ``benchmarks/train_throughput.py`` times these same functions.
 """
 
 import logging
@@ -82,8 +82,11 @@ from torchrl.modules import MLP
 from tqdm import tqdm
 
 from dcg.collectors import DriverGoalCollector
-from dcg.config import HER_SCHEMA, load_config, run_main
 from dcg.evaluation import coverage
+from dcg.harness.config import load_config, run_main
+from dcg.harness.goal_methods import UNIFORM_GOALS, goal_methods
+from dcg.harness.run_folder import RunFolder
+from dcg.harness.tasks import Task, make_task
 from dcg.modules import HERActor, HERCritic, HERExploration, RunningNormalizer, TargetDiscriminator
 from dcg.objectives import ForeachSoftUpdate, HERDDPGLoss
 from dcg.proposers import (
@@ -98,13 +101,12 @@ from dcg.proposers import (
     VDSProposer,
 )
 from dcg.proposers.env_goals import EnvOwnGoals
-from dcg.run_folder import RunFolder
 from dcg.samplers import HindsightSampler
 from dcg.storages import IndexSelectStorage
-from dcg.tasks import UNIFORM_GOALS, Task, make_task
 from dcg.transforms import HindsightRelabel, ResetGoal
 
-GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env", "mega", "omega", "vds", "currot")
+from recipe_schemas import HER_SCHEMA  # recipes/recipe_schemas.py, beside this script
+
 METRICS = [
     "cycle",
     "env_steps",
@@ -238,36 +240,52 @@ def build_currot(cfg: dict, task: Task) -> CURROTProposer:
     )
 
 
-def build_proposer(cfg: dict, task: Task) -> tuple[GoalProposer, TargetDiscriminator | None]:
-    """The initial-goal proposer of ``cfg["goals"]``, and Directed HER's target discriminator (else ``None``)."""
-    if cfg["goals"] == "currot":
-        return build_currot(cfg, task), None
-    if cfg["goals"] in ("mega", "omega"):
-        return build_mega(cfg, task), None
-    if cfg["goals"] == "vds":
-        return build_vds(cfg, task), None
-    if cfg["goals"] in ("directed", "directed_prio"):
-        d = cfg["discriminator"]
-        discriminator = TargetDiscriminator(task.goal_dim, hidden=tuple(d["hidden"]), lr=d["lr"])
-        proposer = DirectedHERProposer(
-            discriminator,
-            task.targets,
-            eps=cfg["eps"],
-            prio=cfg["goals"] == "directed_prio",
-            discriminator_steps=d["steps"],
-            seed=cfg["seed"],
-        )
-        return proposer, discriminator
-    if cfg["goals"] == "l2":
-        return NearestAchievedGoalProposer(task.targets, seed=cfg["seed"]), None
-    if cfg["goals"] == "env":  # no goal is overridden: the envs keep the goals they draw at reset
-        return EnvOwnGoals(task.goal_dim, seed=cfg["seed"]), None
-    if cfg["goals"] == "targets":
-        return TargetGoalProposer(task.targets, seed=cfg["seed"]), None
+def build_directed(cfg: dict, task: Task) -> tuple[DirectedHERProposer, TargetDiscriminator]:
+    """Directed HER (``goals=directed``) or Directed HER Prio (``goals=directed_prio``) and its target
+    discriminator, with the ``discriminator`` entries."""
+    d = cfg["discriminator"]
+    discriminator = TargetDiscriminator(task.goal_dim, hidden=tuple(d["hidden"]), lr=d["lr"])
+    proposer = DirectedHERProposer(
+        discriminator,
+        task.targets,
+        eps=cfg["eps"],
+        prio=cfg["goals"] == "directed_prio",
+        discriminator_steps=d["steps"],
+        seed=cfg["seed"],
+    )
+    return proposer, discriminator
+
+
+def build_uniform(cfg: dict, task: Task) -> GoalProposer:
+    """HER Uniform (``goals=uniform_box|uniform_feasible|uniform``): :meth:`dcg.harness.tasks.Task.uniform_proposer`."""
     try:
-        return task.uniform_proposer(cfg["goals"], cfg["seed"]), None
+        return task.uniform_proposer(cfg["goals"], cfg["seed"])
     except ValueError as error:
         raise SystemExit(f"goals={cfg['goals']}: {error}") from error
+
+
+PROPOSERS = {  # goals -> builder(cfg, task): the proposer, or (proposer, Directed HER's target discriminator)
+    "targets": lambda cfg, task: TargetGoalProposer(task.targets, seed=cfg["seed"]),
+    "l2": lambda cfg, task: NearestAchievedGoalProposer(task.targets, seed=cfg["seed"]),
+    "directed": build_directed,
+    "directed_prio": build_directed,
+    **dict.fromkeys(UNIFORM_GOALS, build_uniform),
+    # no goal is overridden: the envs keep the goals they draw at reset
+    "env": lambda cfg, task: EnvOwnGoals(task.goal_dim, seed=cfg["seed"]),
+    "mega": build_mega,
+    "omega": build_mega,
+    "vds": build_vds,
+    "currot": build_currot,
+}
+if set(PROPOSERS) != set(goal_methods("her")):  # the registry, dcg.harness.goal_methods, names every method
+    raise ImportError(f"recipes/her.py builds {sorted(PROPOSERS)}, the registry names {sorted(goal_methods('her'))}")
+
+
+def build_proposer(cfg: dict, task: Task) -> tuple[GoalProposer, TargetDiscriminator | None]:
+    """The initial-goal proposer of ``cfg["goals"]`` (:data:`PROPOSERS`), and Directed HER's target discriminator
+    (else ``None``)."""
+    built = PROPOSERS[cfg["goals"]](cfg, task)
+    return built if isinstance(built, tuple) else (built, None)
 
 
 def make_env(cfg: dict, task: Task, n: int, proposer: GoalProposer, workers: int = 1) -> TransformedEnv:

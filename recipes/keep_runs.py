@@ -11,7 +11,7 @@ This copies every plain file directly in each run folder (a folder holding ``met
 than ``max_mb`` (default 2), and prints what it kept. Running it again overwrites the copies with the newer files, so
 a run that went on since is kept at its newer length. The copies are not a resume: that needs the checkpoint.
 
-Only finished runs are kept (:func:`dcg.runs.run_is_done`: the newest checkpoint at the run's length, or at the
+Only finished runs are kept (:func:`dcg.analysis.runs.run_is_done`: the newest checkpoint at the run's length, or at the
 step where the recipe stopped it on a plateau), so that it can run beside a sweep; ``unfinished=true`` keeps the
 runs still going (or interrupted) too, and says which they are.
 """
@@ -20,7 +20,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from dcg.runs import run_is_done
+from dcg.analysis.runs import run_is_done
 
 
 def run_folders(root: Path) -> list[Path]:

@@ -18,10 +18,11 @@ from pathlib import Path
 import torch
 from matplotlib.figure import Figure
 
-from dcg.plotting import plot_curves, plot_goal_snapshots
+from dcg.analysis.plotting import plot_curves, plot_goal_snapshots
+from dcg.analysis.runs import complete_runs, coverage_table, curves, load_runs
 from dcg.proposers import INTERMEDIATE
-from dcg.runs import complete_runs, coverage_table, curves, load_runs
 
+# each method's colour in the figures; the registry's goalgan methods (dcg.harness.goal_methods), as a test checks
 ORDER = ("goalgan", "directed_goalgan", "uniform_box", "uniform_feasible", "uniform", "targets")
 
 

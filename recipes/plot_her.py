@@ -11,7 +11,7 @@ on and each seed's curve below 5) and ``<out>/<name>_table.md`` (env steps to 50
 seeds on mean ± 95% CI, below 5 each seed's value),
 ``<name>`` being the env's last path part (``HandReachThumbsUp-v0`` for ``dcg/HandReachThumbsUp-v0``), and prints
 the table. For the grids also ``<out>/<env>_initial_goals.png``, the initial goals of one Directed HER run over time
-(for hand runs: ``python -m dcg.envs.hand_render --run <run dir>``); for the Shadow Hand ids
+(for hand runs: ``python -m dcg.analysis.hand_render --run <run dir>``); for the Shadow Hand ids
 ``<out>/<name>_curriculum.png``, how far each method's initial goals are from the training targets over the cycles
 (mean and 95% CI over seeds of the per-cycle median distance to the nearest target; targets mixed in left out), and
 ``<out>/<name>_curriculum.md``, that distance at the first cycle and over the last K, with the training success
@@ -25,18 +25,18 @@ from pathlib import Path
 import torch
 from matplotlib.figure import Figure
 
+from dcg.analysis.plotting import plot_curves, plot_goal_snapshots, summarise_seeds
+from dcg.analysis.runs import complete_runs, coverage_table, curriculum_distance, curves, load_runs, run_table
 from dcg.envs import LAYOUTS
 from dcg.envs.gym import HAND_ENV_IDS
 from dcg.envs.hand_targets import load_hand_targets
-from dcg.plotting import plot_curves, plot_goal_snapshots, summarise_seeds
-from dcg.runs import complete_runs, coverage_table, curriculum_distance, curves, load_runs, run_table
+from dcg.harness.goal_methods import plot_order
 
-ORDER = ("directed", "directed_prio", "targets", "l2", "uniform_box", "uniform_feasible", "uniform")
-ORDER += ("mega", "omega", "vds", "currot")  # the literature's curricula (issue 14)
+ORDER = plot_order("her")  # the directed methods first: each method's colour in the figures
 
 
 def curriculum_curves(root: Path, env: str, cycles: dict[str, int]) -> tuple[dict, str]:
-    """Per method, each seed's :func:`dcg.runs.curriculum_distance` to the shipped training targets, per cycle.
+    """Per method, each seed's :func:`dcg.analysis.runs.curriculum_distance` to the shipped training targets, per cycle.
 
     ``cycles[method]``: how many cycles to read (those of the runs the coverage is read from); runs with fewer are
     left out. The cube's distance is the rotation angle (its goals' quaternions), the thumbs-up's the Euclidean
@@ -66,7 +66,7 @@ def curriculum_table(lines: dict, runs: dict, label: str, last: int) -> str:
     ``lines`` as :func:`curriculum_curves` returns them; ``runs[method]``: the runs, with their ``train_success``
     columns (the episodes' own initial goals reached). Each seed's value (its distance at the first cycle with goals
     of its own, its mean over the last ``last`` cycles), then mean ± 95% CI over the seeds from 5 seeds on, each
-    seed's value below (:func:`dcg.plotting.summarise_seeds`).
+    seed's value below (:func:`dcg.analysis.plotting.summarise_seeds`).
     """
 
     def cell(values: torch.Tensor | None) -> str:
@@ -148,7 +148,7 @@ def main(argv: list[str]) -> None:
         print(text)
 
     goals_file = next(iter(sorted(root.glob(f"{env}_directed_s*/initial_goals.pt"))), None)
-    if goals_file is not None and env in LAYOUTS:  # hand runs: python -m dcg.envs.hand_render --run <dir>
+    if goals_file is not None and env in LAYOUTS:  # hand runs: python -m dcg.analysis.hand_render --run <dir>
         goals = torch.load(goals_file, weights_only=True)
         picks = sorted({int(i) for i in torch.linspace(0, len(goals) - 1, 10).round().tolist()})
         fig = plot_goal_snapshots(env, goals, picks)

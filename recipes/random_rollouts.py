@@ -11,8 +11,8 @@ from pathlib import Path
 
 import torch
 
+from dcg.analysis.plotting import save_layout_png
 from dcg.envs import CrossGrid, MazeGrid
-from dcg.plotting import save_layout_png
 
 parser = argparse.ArgumentParser(description=__doc__)
 parser.add_argument("--out", default="results/demo", help="output folder")

@@ -50,9 +50,9 @@ The sweep's own arguments:
   cycle and coverages); a line is printed for each run as it ends.
 * ``verbose=1``: Tune's own output: ``0`` none, ``1`` its status table every 30 s, ``2`` each result too.
 
-The sweep's arguments and every run's config are checked (``dcg.config``), and the address and the resources, before
-any folder is made or trial started: a bad one stops the sweep with one line, exit code 2. The exit code is 1 when a
-run is not finished at the end (it failed after its retries, or the sweep was stopped), else 0.
+The sweep's arguments and every run's config are checked (``dcg.harness.config``), and the address and the resources,
+before any folder is made or trial started: a bad one stops the sweep with one line, exit code 2. The exit code is 1
+when a run is not finished at the end (it failed after its retries, or the sweep was stopped), else 0.
 """
 
 import csv
@@ -74,9 +74,11 @@ import torch
 import yaml
 from ray import tune
 
-from dcg.checkpoint import checkpoint_folders
-from dcg.config import GOALGAN_SCHEMA, HER_SCHEMA, Choice, ConfigError, Entry, Float, Int, load_config, run_main
-from dcg.runs import run_is_done
+from dcg.analysis.runs import run_is_done
+from dcg.harness.checkpoint import checkpoint_folders
+from dcg.harness.config import Choice, ConfigError, Entry, Float, Int, load_config, run_main
+
+from recipe_schemas import GOALGAN_SCHEMA, HER_SCHEMA  # recipes/recipe_schemas.py, beside this script
 
 METHOD_KEY = {"her": "goals", "goalgan": "method"}  # the config entry that names the method, per recipe
 LENGTH_KEY = {"her": "cycles", "goalgan": "iterations"}  # the config entry (and metrics column) of the run length

@@ -20,11 +20,11 @@ run of its method is left out, as without it. Two methods whose runs end at diff
 (the row says so and names both budgets).
 
 For each claim below, reads the complete runs of both methods (``<root>/<env>_<method>_s<seed>/metrics.csv``,
-:func:`dcg.runs.load_runs`), summarises each seed by the area under its coverage curve over env steps
-(:func:`dcg.runs.area_under_curve`, the curve's mean height) and by its final coverage (the last evaluation), and
-compares the two methods with a two-sided Welch t-test (:func:`dcg.runs.compare_seeds`; the Mann-Whitney U p-value
-is shown beside it): "reproduced" or "contradicted" at p < 0.05, otherwise "not decided" with the seeds per method
-that would decide the observed difference with 80 % power. Claims whose runs are missing are listed as "not run".
+:func:`dcg.analysis.runs.load_runs`), summarises each seed by the area under its coverage curve over env steps
+(:func:`dcg.analysis.runs.area_under_curve`, the curve's mean height) and by its final coverage (the last evaluation),
+and compares the two methods with a two-sided Welch t-test (:func:`dcg.analysis.runs.compare_seeds`; the Mann-Whitney U
+p-value is shown beside it): "reproduced" or "contradicted" at p < 0.05, otherwise "not decided" with the seeds per
+method that would decide the observed difference with 80 % power. Claims whose runs are missing are listed as "not run".
 Writes the table as markdown to ``out`` and prints it.
 """
 
@@ -33,7 +33,7 @@ import sys
 from pathlib import Path
 from typing import NamedTuple
 
-from dcg.runs import area_under_curve, compare_seeds, complete_runs, final_value, load_runs
+from dcg.analysis.runs import area_under_curve, compare_seeds, complete_runs, final_value, load_runs
 
 
 class Claim(NamedTuple):

@@ -10,11 +10,11 @@ from torchrl.envs import TransformedEnv
 from dcg import GoalReward
 from dcg.envs import CrossGrid, GoalEnvBatch, MazeGrid
 from dcg.envs.gym import GridGoalVectorEnv
+from dcg.harness.tasks import make_task
 from dcg.modules import LSGAN, RunningNormalizer, TargetDiscriminator
 from dcg.proposers import TargetGoalProposer, UniformGoalProposer
 from dcg.samplers import HindsightSampler
 from dcg.storages import IndexSelectStorage
-from dcg.tasks import make_task
 from dcg.transforms import HindsightRelabel, ResetGoal
 from tests.recipes.recipe_files import load, metrics
 from tests.recipes.test_her_recipe import TINY

@@ -34,13 +34,11 @@ import torch
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
+from dcg.envs.drawing import draw_layout
 from dcg.envs.grid import grid_observation, point_mass_step
 from dcg.envs.layout import Layout, get_layout
 from dcg.envs.registry import ENV_IDS, HAND_ENV_IDS, register_envs
-from dcg.plotting import draw_layout
 from dcg.reward import GoalReward
 
 __all__ = ["GridGoalEnv", "GridGoalVectorEnv", "register_envs", "ENV_IDS", "HAND_ENV_IDS"]
@@ -225,6 +223,9 @@ class GridGoalEnv(gymnasium.Env[dict[str, np.ndarray], np.ndarray]):
         """The layout, the goal (red) and the agent (black) as an RGB array, with ``render_mode="rgb_array"``."""
         if self.render_mode != "rgb_array":
             return None
+        from matplotlib.backends.backend_agg import FigureCanvasAgg  # matplotlib: the analysis extra
+        from matplotlib.figure import Figure
+
         fig = Figure(figsize=(3, 3), dpi=80)
         ax = draw_layout(self.layout, fig.subplots(), points=torch.as_tensor(self.goal)[None], title="")
         ax.scatter(*self._position[0].tolist(), s=30, c="black", zorder=6)

@@ -31,13 +31,12 @@ import math
 from typing import Any
 
 import torch
-from scipy.optimize import linear_sum_assignment
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey, unravel_key
 
 from dcg.modules.nadaraya_watson import NadarayaWatson
 from dcg.proposers.checks import Bound, check_count, check_fraction, check_goals, goal_box
-from dcg.proposers.currot_buffer import SuccessBuffer
+from dcg.proposers.currot_buffer import SuccessBuffer, linear_sum_assignment
 from dcg.proposers.proposer import GoalProposer
 from dcg.proposers.sliced_wasserstein import sliced_wasserstein
 from dcg.trajectories import finished_episodes

@@ -26,10 +26,26 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 import torch
-from scipy.optimize import linear_sum_assignment
 
 __all__ = ["SuccessBuffer"]
+
+
+def linear_sum_assignment(cost: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`scipy.optimize.linear_sum_assignment` of a cost matrix, scipy imported on the first call.
+
+    scipy is no dependency of dcg's core: CURROT, the only curriculum that assigns, takes it from the ``currot``
+    extra (``pip install 'dcg[currot]'``).
+
+    Raises:
+        ImportError: if scipy is not installed, saying which extra brings it.
+    """
+    try:
+        from scipy.optimize import linear_sum_assignment as assign
+    except ImportError as error:
+        raise ImportError("CURROT's optimal assignment needs scipy: pip install 'dcg[currot]'") from error
+    return assign(cost)
 
 
 class SuccessBuffer:

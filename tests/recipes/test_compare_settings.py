@@ -3,7 +3,7 @@
 import pytest
 import yaml
 
-from dcg.config import ConfigError
+from dcg.harness.config import ConfigError
 from tests.recipes.recipe_files import load
 
 

@@ -2,17 +2,14 @@
 before anything is written: a bad value ends with one line naming the entry, the value and what was expected; on
 the command line, exit code 2 and no traceback."""
 
+import importlib.util
 import subprocess
 import sys
 
 import pytest
 import torch
 
-from dcg.config import (
-    GOALGAN_METHODS,
-    GOALGAN_SCHEMA,
-    HER_GOALS,
-    HER_SCHEMA,
+from dcg.harness.config import (
     AnyOf,
     Bool,
     Choice,
@@ -26,12 +23,15 @@ from dcg.config import (
     Int,
     Ints,
     Kwargs,
+    read_config,
     run_main,
 )
-from tests.recipes.recipe_files import RECIPES, load
+from dcg.harness.goal_methods import GOAL_METHODS, goal_methods, plot_order
+from tests.recipes.recipe_files import RECIPES, load, schemas
 from tests.recipes.test_her_recipe import TINY
 
-SCHEMAS = {"her": HER_SCHEMA, "goalgan": GOALGAN_SCHEMA}
+CONFIGS = RECIPES / "configs"
+SCHEMAS = {"her": schemas().HER_SCHEMA, "goalgan": schemas().GOALGAN_SCHEMA}
 _MODULES = {}
 
 
@@ -96,9 +96,42 @@ def test_a_bad_entry_stops_the_recipe_before_anything_is_written(tmp_path, recip
     assert not out.exists()
 
 
-def test_the_recipes_methods_are_the_schemas():
-    assert tuple(_recipe("her").GOALS) == HER_GOALS
-    assert tuple(_recipe("goalgan").METHODS) == GOALGAN_METHODS
+def test_one_registry_names_the_methods_everywhere():
+    her, goalgan = schemas().HER_SCHEMA.flat()["goals"], schemas().GOALGAN_SCHEMA.flat()["method"]
+    assert her.choices == goal_methods("her") and goalgan.choices == goal_methods("goalgan")
+    assert set(_recipe("her").PROPOSERS) == set(goal_methods("her"))  # a builder for every method
+    assert _recipe("plot_her").ORDER == plot_order("her")
+    assert sorted(_recipe("plot_goalgan").ORDER) == sorted(goal_methods("goalgan"))
+    # the choices as they were before the registry: a config error lists them in this order
+    assert goal_methods("her") == (
+        *("targets", "l2", "directed", "directed_prio", "uniform_box", "uniform_feasible", "uniform", "env"),
+        *("mega", "omega", "vds", "currot"),
+    )
+    assert [m for m in plot_order("her") if m != "env"] == [
+        *("directed", "directed_prio", "targets", "l2", "uniform_box", "uniform_feasible", "uniform"),
+        *("mega", "omega", "vds", "currot"),
+    ]  # the figures' colours as they were
+    assert {m.name for m in GOAL_METHODS.values() if m.reads_start_states} == {"mega", "omega", "vds"}
+
+
+KWARGS_ENTRIES = ("uniform_env_kwargs", "env_kwargs")  # mappings of keyword arguments: one entry each, not a group
+
+
+def _flat(cfg: dict) -> set[str]:
+    return {f"{k}.{sub}" for k, v in cfg.items() if isinstance(v, dict) and k not in KWARGS_ENTRIES for sub in v} | {
+        k for k, v in cfg.items() if not isinstance(v, dict) or k in KWARGS_ENTRIES
+    }
+
+
+@pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.yaml")), ids=lambda p: p.name)
+def test_the_schemas_cover_every_entry_of_the_recipe_configs(path, monkeypatch):
+    schema = SCHEMAS["goalgan" if path.name.startswith("goalgan") else "her"]
+    cfg = read_config(path)
+    assert _flat(cfg) == set(schema.flat())  # every entry checked, and no other
+    if EnvName().problem(cfg["env"]) is not None and importlib.util.find_spec("gymnasium_robotics") is None:
+        pytest.skip(f"{cfg['env']} needs the robotics extra (pip install 'dcg[robotics]')")
+    monkeypatch.chdir(CONFIGS.parents[1])  # the hand configs' targets files are relative to the repository
+    schema.check(cfg)  # and the configs the project ships pass
 
 
 @pytest.mark.parametrize(

@@ -7,8 +7,8 @@ import pytest
 import torch
 import yaml
 
-from dcg.runs import checkpoint_step, load_runs, run_is_done
-from dcg.stopping import STOPPED_FILE
+from dcg.analysis.runs import checkpoint_step, load_runs, run_is_done
+from dcg.harness.stopping import STOPPED_FILE
 from tests.recipes.recipe_files import RECIPES, load, metrics
 
 TINY = [

@@ -16,9 +16,9 @@ import signal
 import torch
 from torchrl.data import TensorDictReplayBuffer
 
-from dcg.checkpoint import checkpoint_folders
+from dcg.harness.checkpoint import checkpoint_folders
+from dcg.harness.run_folder import RunFolder
 from dcg.modules import HERExploration
-from dcg.run_folder import RunFolder
 from tests.recipes.recipe_files import load, metrics
 from tests.recipes.test_her_recipe import TINY
 

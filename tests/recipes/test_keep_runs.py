@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from dcg.runs import load_runs
+from dcg.analysis.runs import load_runs
 from tests.recipes.recipe_files import load
 
 

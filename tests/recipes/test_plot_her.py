@@ -2,8 +2,8 @@
 
 import torch
 
+from dcg.analysis.runs import curriculum_distance
 from dcg.envs.hand_targets import load_hand_targets
-from dcg.runs import curriculum_distance
 from tests.recipes.recipe_files import load
 
 ENV = "dcg/HandReachThumbsUp-v0"
@@ -61,7 +61,7 @@ def test_few_seeds_draw_each_seed_and_many_a_band(tmp_path):
     """The coverage plot: 2 seeds' curves each (no band), 5 seeds' mean and 95% band."""
     from matplotlib.figure import Figure
 
-    from dcg.plotting import plot_curves
+    from dcg.analysis.plotting import plot_curves
 
     x = torch.arange(4.0)
     ax = plot_curves({"two": (x, torch.rand(2, 4)), "five": (x, torch.rand(5, 4))}, Figure().subplots())

@@ -1,10 +1,10 @@
-"""dcg.stopping: the plateau rule against a slow reference, and a stopped run's rows carried to its length."""
+"""dcg.harness.stopping: the plateau rule against a slow reference, and a stopped run's rows carried to its length."""
 
 import pytest
 import torch
 import yaml
 
-from dcg.stopping import STOPPED_FILE, carry_past_stop, plateau_reached
+from dcg.harness.stopping import STOPPED_FILE, carry_past_stop, plateau_reached
 
 
 def reference_plateau(steps, curves, window, tolerance):

@@ -1,9 +1,9 @@
-"""dcg.tasks: gymnasium GoalEnv tasks of every family, their targets and reward ranges."""
+"""dcg.harness.tasks: gymnasium GoalEnv tasks of every family, their targets and reward ranges."""
 
 import pytest
 import torch
 
-from dcg.tasks import make_task
+from dcg.harness.tasks import make_task
 
 
 def test_a_gymnasium_id_needs_targets_unless_it_draws_its_own():

@@ -3,7 +3,7 @@
 A sweep (``recipes/sweep.py``) writes one folder per run, ``<root>/<env>_<method>_s<seed>/metrics.csv``. These
 helpers load the numeric columns of every run, keep the complete ones, and summarise them as a markdown table of how
 long each method took to reach 50% and 90% target coverage (mean and 95% confidence interval over seeds, or each
-seed's value with fewer than :data:`dcg.plotting.MIN_SEEDS_FOR_CI` seeds).
+seed's value with fewer than :data:`dcg.analysis.plotting.MIN_SEEDS_FOR_CI` seeds).
 :func:`load_her_run` reads one ``recipes/her.py`` run folder's curriculum back (its initial goals and final target
 discriminator) and :func:`select_epoch_goals` picks each epoch's best initial goal, for pictures of the curriculum.
 """
@@ -22,10 +22,10 @@ import torch
 import yaml
 from scipy import stats
 
-from dcg.checkpoint import CheckpointError, checkpoint_folders, load_plain
+from dcg.analysis.plotting import MIN_SEEDS_FOR_CI, mean_ci, steps_to_threshold, summarise_seeds
+from dcg.harness.checkpoint import CheckpointError, checkpoint_folders, load_plain
+from dcg.harness.stopping import STOPPED_FILE, carry_past_stop
 from dcg.modules import TargetDiscriminator
-from dcg.plotting import MIN_SEEDS_FOR_CI, mean_ci, steps_to_threshold, summarise_seeds
-from dcg.stopping import STOPPED_FILE, carry_past_stop
 
 __all__ = [
     "Comparison",
@@ -66,7 +66,8 @@ def checkpoint_step(out: Path, step: str = "cycle") -> int:
 
 def run_is_done(out: Path, length: int | None = None, key: str | None = None) -> bool:
     """Whether the run in ``out`` is finished: its newest checkpoint reaches ``length`` (default: the ``key`` entry of
-    its ``config.yaml``), or the step at which the recipe stopped it on a plateau (:data:`dcg.stopping.STOPPED_FILE`).
+    its ``config.yaml``), or the step at which the recipe stopped it on a plateau
+    (:data:`dcg.harness.stopping.STOPPED_FILE`).
 
     ``key`` is the config entry of the run's length, ``"cycles"`` (``recipes/her.py``) or ``"iterations"``
     (``recipes/goalgan.py``); by default the one its config has. The recipes write their last checkpoint after the
@@ -105,8 +106,8 @@ def load_runs(
         max_steps (float): rows beyond this many env steps are left out. Default: all.
         order (sequence of str): the methods listed first, in this order (others follow, sorted).
         fill_stopped (bool): a run that stopped on a plateau (``recipes/goalgan.py``'s ``stop_on_plateau``, see
-            :mod:`dcg.stopping`) gets its last evaluation carried to its configured length, one row per evaluation
-            it skipped, so that it counts as complete. Default: ``True``.
+            :mod:`dcg.harness.stopping`) gets its last evaluation carried to its configured length, one row per
+            evaluation it skipped, so that it counts as complete. Default: ``True``.
 
     Returns:
         ``runs[method]`` = list over seeds (in seed order) of ``{column: tensor}``, with the run's seed under
@@ -150,7 +151,8 @@ def complete_runs(runs: Runs) -> Runs:
 
 
 def curves(runs: Runs, key: str, x: str = "env_steps") -> dict[str, tuple[torch.Tensor, torch.Tensor]]:
-    """``{method: (x [T], y [seeds, T])}`` for :func:`dcg.plotting.plot_curves` (complete runs share their x)."""
+    """``{method: (x [T], y [seeds, T])}`` for :func:`dcg.analysis.plotting.plot_curves` (complete runs share their
+    x)."""
     return {m: (seeds[0][x], torch.stack([r[key] for r in seeds])) for m, seeds in runs.items()}
 
 
@@ -159,9 +161,9 @@ def coverage_table(
 ) -> str:
     """A markdown table: per method, ``x`` to each threshold of target coverage, and the final coverages.
 
-    A method with :data:`~dcg.plotting.MIN_SEEDS_FOR_CI` seeds or more gets means and 95% confidence intervals; one
-    with fewer gets each seed's value, in seed order (``never`` for a seed that did not reach a threshold), since the
-    interval of 2 seeds is wider than the range of a coverage.
+    A method with :data:`~dcg.analysis.plotting.MIN_SEEDS_FOR_CI` seeds or more gets means and 95% confidence
+    intervals; one with fewer gets each seed's value, in seed order (``never`` for a seed that did not reach a
+    threshold), since the interval of 2 seeds is wider than the range of a coverage.
 
     Args:
         runs (Runs): complete runs with ``coverage_target``, ``coverage_space`` and the ``x`` columns.
@@ -506,7 +508,7 @@ def load_her_run(run_dir: str | Path) -> dict[str, Any]:
 
     Examples:
         >>> import tempfile, pathlib, torch, yaml
-        >>> from dcg.runs import load_her_run
+        >>> from dcg.analysis.runs import load_her_run
         >>> run = pathlib.Path(tempfile.mkdtemp())
         >>> _ = (run / "config.yaml").write_text(yaml.safe_dump({"env": "crossgrid", "targets_file": None}))
         >>> torch.save([torch.zeros(3, 2), torch.ones(3, 2)], run / "initial_goals.pt")
@@ -566,7 +568,7 @@ def select_epoch_goals(
 
     Examples:
         >>> import torch
-        >>> from dcg.runs import select_epoch_goals
+        >>> from dcg.analysis.runs import select_epoch_goals
         >>> goals = [torch.tensor([[0.0], [3.0]]), torch.tensor([[1.0], [2.0]]), torch.tensor([[5.0], [4.0]])]
         >>> [(s["epoch"], s["cycle"], s["score"]) for s in select_epoch_goals(goals, 2, lambda g: g[:, 0])]
         [(1, 1, 3.0), (2, 3, 5.0)]

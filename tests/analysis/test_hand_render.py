@@ -1,4 +1,4 @@
-"""Tests of the headless hand pictures (dcg.envs.hand_render): renders, goal markers, thumbs-up poses, commands."""
+"""Tests of the headless hand pictures (dcg.analysis.hand_render): renders, goal markers, thumbs-up poses, commands."""
 
 from __future__ import annotations
 
@@ -14,9 +14,8 @@ pytest.importorskip("gymnasium_robotics")
 import mujoco  # noqa: E402
 from matplotlib.image import imread  # noqa: E402
 
-from dcg.envs import hand_render  # noqa: E402
-from dcg.envs.hand import ROT_X_90, quat_mul  # noqa: E402
-from dcg.envs.hand_render import (  # noqa: E402
+from dcg.analysis import hand_render  # noqa: E402
+from dcg.analysis.hand_render import (  # noqa: E402
     BLOCK_ID,
     REACH_ID,
     RenderError,
@@ -27,10 +26,11 @@ from dcg.envs.hand_render import (  # noqa: E402
     render_start,
     thumbs_up_target_pose,
 )
+from dcg.analysis.runs import load_her_run, select_epoch_goals  # noqa: E402
+from dcg.envs.hand import ROT_X_90, quat_mul  # noqa: E402
 from dcg.envs.hand_targets import load_hand_targets  # noqa: E402
 from dcg.modules import TargetDiscriminator  # noqa: E402
 from dcg.proposers import DirectedHERProposer  # noqa: E402
-from dcg.runs import load_her_run, select_epoch_goals  # noqa: E402
 
 SIZE = 128
 

@@ -1,14 +1,11 @@
-"""dcg.config: YAML base chains, key=value overrides, resume, and the schemas that check every entry."""
+"""dcg.harness.config: YAML base chains, key=value overrides, resume, and the schemas that check every entry."""
 
-import importlib.util
 from pathlib import Path
 
 import pytest
 import yaml
 
-from dcg.config import (
-    GOALGAN_SCHEMA,
-    HER_SCHEMA,
+from dcg.harness.config import (
     AnyOf,
     Bool,
     Choice,
@@ -159,29 +156,6 @@ def test_schema_checks_nested_entries_and_rules():
         with pytest.raises(ConfigError, match=match):
             schema.check(cfg)
     assert sorted(schema.flat()) == ["hi", "lo", "net.lr"]
-
-
-SCHEMAS = {"her": HER_SCHEMA, "goalgan": GOALGAN_SCHEMA}
-
-
-KWARGS_ENTRIES = ("uniform_env_kwargs", "env_kwargs")  # mappings of keyword arguments: one entry each, not a group
-
-
-def _flat(cfg: dict) -> set[str]:
-    return {f"{k}.{sub}" for k, v in cfg.items() if isinstance(v, dict) and k not in KWARGS_ENTRIES for sub in v} | {
-        k for k, v in cfg.items() if not isinstance(v, dict) or k in KWARGS_ENTRIES
-    }
-
-
-@pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.yaml")), ids=lambda p: p.name)
-def test_the_schemas_cover_every_entry_of_the_recipe_configs(path, monkeypatch):
-    schema = SCHEMAS["goalgan" if path.name.startswith("goalgan") else "her"]
-    cfg = read_config(path)
-    assert _flat(cfg) == set(schema.flat())  # every entry checked, and no other
-    if EnvName().problem(cfg["env"]) is not None and importlib.util.find_spec("gymnasium_robotics") is None:
-        pytest.skip(f"{cfg['env']} needs the robotics extra (pip install 'dcg[robotics]')")
-    monkeypatch.chdir(CONFIGS.parents[1])  # the hand configs' targets files are relative to the repository
-    schema.check(cfg)  # and the configs the project ships pass
 
 
 @pytest.mark.parametrize(

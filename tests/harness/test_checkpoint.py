@@ -1,5 +1,5 @@
-"""dcg.checkpoint: a checkpoint file or folder is replaced only once the new one is complete, and run files are read
-as tensors and plain containers only, naming what is wrong with them."""
+"""dcg.harness.checkpoint: a checkpoint file or folder is replaced only once the new one is complete, and run files are
+read as tensors and plain containers only, naming what is wrong with them."""
 
 import os
 import pickle
@@ -10,7 +10,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
-from dcg.checkpoint import (
+from dcg.harness.checkpoint import (
     CheckpointError,
     check_dump,
     checkpoint_folders,

@@ -1,4 +1,4 @@
-"""dcg.run_folder: a recipe run's config, metrics, history files, checkpoints and resume."""
+"""dcg.harness.run_folder: a recipe run's config, metrics, history files, checkpoints and resume."""
 
 import csv
 import logging
@@ -10,9 +10,9 @@ import yaml
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
-from dcg.checkpoint import CheckpointError
-from dcg.config import ConfigError
-from dcg.run_folder import RunFolder, seed_process
+from dcg.harness.checkpoint import CheckpointError
+from dcg.harness.config import ConfigError
+from dcg.harness.run_folder import RunFolder, seed_process
 
 COLUMNS = ["cycle", "env_steps", "loss"]
 
@@ -161,7 +161,7 @@ def test_a_damaged_newest_checkpoint_falls_back_on_the_previous_one(tmp_path, ca
     state = run.checkpoint_dir / "state.pt"
     state.write_bytes(state.read_bytes()[: state.stat().st_size // 2])  # a truncated copy
 
-    with caplog.at_level(logging.WARNING, logger="dcg.run_folder"):
+    with caplog.at_level(logging.WARNING, logger="dcg.harness.run_folder"):
         again = RunFolder.start(cfg | {"resume": cfg["out"]}, COLUMNS, step="cycle")
     assert again.done == 1 and again.resumed_from.name == "checkpoint.cycle1"
     assert "checkpoint/ cannot be read" in caplog.text and "resuming from checkpoint.cycle1/, cycle 1" in caplog.text

@@ -16,10 +16,10 @@ Renders :class:`dcg.envs.hand.HandReachThumbsUpEnv` and :class:`dcg.envs.hand.Ha
 
 Two commands::
 
-    python -m dcg.envs.hand_render --out docs/hand            # reach_start, reach_targets, block_start, block_targets
-    python -m dcg.envs.hand_render --run results/her/<run> --out <dir> [--cycles-per-epoch K]
+    python -m dcg.analysis.hand_render --out docs/hand   # reach_start, reach_targets, block_start, block_targets
+    python -m dcg.analysis.hand_render --run results/her/<run> --out <dir> [--cycles-per-epoch K]
 
-The second reads a ``recipes/her.py`` run folder (:func:`dcg.runs.load_her_run`) and draws, per epoch of ``K``
+The second reads a ``recipes/her.py`` run folder (:func:`dcg.analysis.runs.load_her_run`) and draws, per epoch of ``K``
 cycles, its best initial goal (:func:`render_run`).
 
 Rendering needs an OpenGL backend. Before the first rendering context is made (:func:`check_rendering`, which every
@@ -46,7 +46,7 @@ import numpy as np
 import torch
 from matplotlib.figure import Figure
 
-from dcg.runs import load_her_run, select_epoch_goals
+from dcg.analysis.runs import load_her_run, select_epoch_goals
 
 __all__ = [
     "BLOCK_ID",
@@ -108,7 +108,7 @@ def check_rendering() -> None:
         RenderError: if the backend cannot be loaded; the message says what to install.
 
     Examples:
-        >>> from dcg.envs.hand_render import RenderError, check_rendering
+        >>> from dcg.analysis.hand_render import RenderError, check_rendering
         >>> try:
         ...     check_rendering()
         ... except RenderError as error:  # no EGL / OSMesa here: the message says what to install
@@ -140,7 +140,7 @@ def rendering_available() -> bool:
     """Whether :func:`check_rendering` succeeds (for skipping examples and tests on machines without GL).
 
     Examples:
-        >>> from dcg.envs.hand_render import rendering_available
+        >>> from dcg.analysis.hand_render import rendering_available
         >>> isinstance(rendering_available(), bool)
         True
     """
@@ -196,7 +196,7 @@ def make_render_env(
     Examples:
         >>> import pytest
         >>> _ = pytest.importorskip("gymnasium_robotics")  # the robotics extra: pip install 'dcg[robotics]'
-        >>> from dcg.envs.hand_render import make_render_env
+        >>> from dcg.analysis.hand_render import make_render_env
         >>> env = make_render_env("dcg/HandBlockRotateX-v0", width=64, height=48)
         >>> env.render_mode, env.width, env.height
         ('rgb_array', 64, 48)
@@ -286,7 +286,7 @@ def render_start(env: Any, *, seed: int = 0, show_goal: bool = False) -> np.ndar
     Examples:
         >>> import pytest
         >>> _ = pytest.importorskip("gymnasium_robotics")  # the robotics extra: pip install 'dcg[robotics]'
-        >>> from dcg.envs.hand_render import make_render_env, render_start, rendering_available
+        >>> from dcg.analysis.hand_render import make_render_env, render_start, rendering_available
         >>> if not rendering_available():
         ...     pytest.skip("no OpenGL backend: apt-get install libegl1 (MUJOCO_GL=egl) or libosmesa6 (osmesa)")
         >>> env = make_render_env("dcg/HandReachThumbsUp-v0", width=96, height=64)
@@ -326,7 +326,7 @@ def thumbs_up_target_pose(env: Any, goal: Any, *, atol: float = 1e-5) -> np.ndar
         >>> import pytest
         >>> _ = pytest.importorskip("gymnasium_robotics")  # the robotics extra: pip install 'dcg[robotics]'
         >>> from dcg.envs.hand import HandReachThumbsUpEnv
-        >>> from dcg.envs.hand_render import thumbs_up_target_pose
+        >>> from dcg.analysis.hand_render import thumbs_up_target_pose
         >>> from dcg.envs.hand_targets import load_hand_targets
         >>> env = HandReachThumbsUpEnv()
         >>> qpos = thumbs_up_target_pose(env, load_hand_targets("hand_reach_thumbs_up")["train"][0])
@@ -399,7 +399,7 @@ def render_goal(env: Any, goal: Any, *, pose: Any = "auto", seed: int = 0) -> np
     Examples:
         >>> import pytest
         >>> _ = pytest.importorskip("gymnasium_robotics")  # the robotics extra: pip install 'dcg[robotics]'
-        >>> from dcg.envs.hand_render import make_render_env, render_goal, rendering_available
+        >>> from dcg.analysis.hand_render import make_render_env, render_goal, rendering_available
         >>> from dcg.envs.hand_targets import load_hand_targets
         >>> if not rendering_available():
         ...     pytest.skip("no OpenGL backend: apt-get install libegl1 (MUJOCO_GL=egl) or libosmesa6 (osmesa)")
@@ -460,7 +460,7 @@ def image_grid(
 
     Examples:
         >>> import numpy as np
-        >>> from dcg.envs.hand_render import image_grid
+        >>> from dcg.analysis.hand_render import image_grid
         >>> images = [np.zeros((8, 8, 3), np.uint8), np.full((8, 8, 3), 255, np.uint8), np.zeros((8, 8, 3), np.uint8)]
         >>> fig = image_grid(images, ["a", "b", "c"], ncols=2, captions=["x", "y", "z"])
         >>> [ax.get_title() for ax in fig.axes]
@@ -510,7 +510,7 @@ def _save_image(image: np.ndarray, path: Path) -> Path:
 
 # -- the docs pictures ------------------------------------------------------------------------------------------------
 def write_hand_pictures(out: str | Path, *, size: int = DEFAULT_SIZE, n_targets: int = 3) -> dict[str, Path]:
-    """The pictures of ``docs/hand`` (what ``python -m dcg.envs.hand_render --out DIR`` writes).
+    """The pictures of ``docs/hand`` (what ``python -m dcg.analysis.hand_render --out DIR`` writes).
 
     * ``reach_start.png``: HandReach's start pose (goal spheres hidden), ``size x size``.
     * ``reach_targets.png``: the first ``n_targets`` training thumbs-up targets; top row the target spheres around
@@ -599,8 +599,8 @@ def render_run(
     hand; block goals as the target cube.
 
     Args:
-        run_dir (str or Path): a hand run's folder (:func:`dcg.runs.load_her_run`); its training targets are those
-            of its ``targets_file`` when that file exists, else the shipped set of its env
+        run_dir (str or Path): a hand run's folder (:func:`dcg.analysis.runs.load_her_run`); its training targets
+            are those of its ``targets_file`` when that file exists, else the shipped set of its env
             (:func:`~dcg.envs.hand_targets.load_hand_targets`).
         out (str or Path): the output folder (created if missing).
 
@@ -671,8 +671,8 @@ def render_run(
 
 # -- command line ----------------------------------------------------------------------------------------------------
 def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
-    """Command line: ``python -m dcg.envs.hand_render --out DIR [--run RUN_DIR [--cycles-per-epoch K]]``."""
-    parser = argparse.ArgumentParser(prog="python -m dcg.envs.hand_render", description=__doc__.split("\n\n")[0])
+    """Command line: ``python -m dcg.analysis.hand_render --out DIR [--run RUN_DIR [--cycles-per-epoch K]]``."""
+    parser = argparse.ArgumentParser(prog="python -m dcg.analysis.hand_render", description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", required=True, help="output folder (the docs pictures: docs/hand)")
     parser.add_argument("--run", help="a recipes/her.py run folder: draw its best initial goal per epoch")
     parser.add_argument("--cycles-per-epoch", type=int, default=1, help="cycles per epoch with --run (default 1)")

@@ -1,4 +1,4 @@
-"""dcg.runs: loading a sweep's metrics and the coverage table."""
+"""dcg.analysis.runs: loading a sweep's metrics and the coverage table."""
 
 import math
 import os
@@ -7,8 +7,7 @@ import pytest
 import torch
 import yaml
 
-from dcg.checkpoint import CheckpointError
-from dcg.runs import (
+from dcg.analysis.runs import (
     area_under_curve,
     compare_seeds,
     complete_runs,
@@ -21,6 +20,7 @@ from dcg.runs import (
     run_table,
     seeds_to_decide,
 )
+from dcg.harness.checkpoint import CheckpointError
 
 
 def write_run(root, name, rows):

@@ -8,9 +8,9 @@ overrides on top (to extend a run: ``resume=<dir> cycles=80``); the run goes on 
 written (a moved or copied run folder is the same run).
 
 Each recipe's entries are described by a :class:`Schema`, a table of entry -> :class:`Entry` (type, range, choices,
-files that must exist) plus the rules that tie entries together: :data:`HER_SCHEMA` (``recipes/her.py``) and
-:data:`GOALGAN_SCHEMA` (``recipes/goalgan.py``). :func:`load_config` checks the whole config with it, and a bad
-value ends in a :class:`ConfigError`: one line naming the entry, the value and what was expected.
+files that must exist) plus the rules that tie entries together; the recipes' own schemas live with the recipes
+(``recipes/recipe_schemas.py``: ``HER_SCHEMA`` and ``GOALGAN_SCHEMA``). :func:`load_config` checks the whole config
+with it, and a bad value ends in a :class:`ConfigError`: one line naming the entry, the value and what was expected.
 :func:`run_main`, the recipes' entry point, turns it into that line on stderr and exit code 2, without a traceback.
 """
 
@@ -29,17 +29,11 @@ import gymnasium
 import torch
 import yaml
 
-from dcg.checkpoint import CheckpointError, checkpoint_folders
 from dcg.envs import LAYOUTS
 from dcg.envs.registry import ensure_registered
-from dcg.samplers.strategies import STRATEGIES
-from dcg.tasks import UNIFORM_GOALS
+from dcg.harness.checkpoint import CheckpointError, checkpoint_folders
 
 __all__ = [
-    "GOALGAN_METHODS",
-    "GOALGAN_SCHEMA",
-    "HER_GOALS",
-    "HER_SCHEMA",
     "AnyOf",
     "Bool",
     "Choice",
@@ -54,6 +48,7 @@ __all__ = [
     "Int",
     "Ints",
     "Kwargs",
+    "Rule",
     "Schema",
     "load_config",
     "read_config",
@@ -129,7 +124,7 @@ class Int(Entry):
     """An int, ``low <= value <= high`` (either bound may be left out).
 
     Examples:
-        >>> from dcg.config import Int
+        >>> from dcg.harness.config import Int
         >>> Int(low=1).expected(), Int(low=1).problem(0), Int(low=1).problem(3)
         ('an int >= 1', '', None)
     """
@@ -153,7 +148,7 @@ class Float(Entry):
     """A finite number (an int is fine) between ``low`` and ``high``, each bound included unless ``*_open``.
 
     Examples:
-        >>> from dcg.config import Float
+        >>> from dcg.harness.config import Float
         >>> Float(low=0, high=1).expected(), Float(low=0, low_open=True).expected(), Float(low=0, high=1).problem(1.5)
         ('a number in [0, 1]', 'a number > 0', '')
     """
@@ -197,7 +192,7 @@ class Choice(Entry):
     """One of ``choices``.
 
     Examples:
-        >>> from dcg.config import Choice
+        >>> from dcg.harness.config import Choice
         >>> Choice(("relu", "tanh")).expected()
         "one of ('relu', 'tanh')"
     """
@@ -272,7 +267,7 @@ class Commit(Entry):
     """A git commit id: 40 hexadecimal digits (what ``git rev-parse HEAD`` prints).
 
     Examples:
-        >>> from dcg.config import Commit
+        >>> from dcg.harness.config import Commit
         >>> Commit(optional=True).problem("0" * 40) is None, Commit().problem("main")
         (True, '')
     """
@@ -292,7 +287,7 @@ class Device(Entry):
     there is no GPU of that index: before anything is written.
 
     Examples:
-        >>> from dcg.config import Device
+        >>> from dcg.harness.config import Device
         >>> Device().expected(), Device().problem("cpu"), Device().problem("tpu")
         ("'cpu', 'cuda' or 'cuda:<index>'", None, '')
     """
@@ -340,7 +335,7 @@ class EnvName(Entry):
     """A grid (``crossgrid``, ``mazegrid``) or a registered gymnasium id.
 
     Examples:
-        >>> from dcg.config import EnvName
+        >>> from dcg.harness.config import EnvName
         >>> EnvName().problem("crossgrid"), EnvName().problem("dcg/MazeGrid-v0")
         (None, None)
         >>> EnvName().problem("nowhere")
@@ -361,7 +356,7 @@ class AnyOf(Entry):
     """A value that one of ``entries`` accepts (``AnyOf((Choice(("learned",)), Float(low=0, low_open=True)))``).
 
     Examples:
-        >>> from dcg.config import AnyOf, Choice, Float
+        >>> from dcg.harness.config import AnyOf, Choice, Float
         >>> scale = AnyOf((Choice(("learned",)), Float(low=0, low_open=True)))
         >>> scale.expected(), scale.problem("learned"), scale.problem(0.5), scale.problem(-1)
         ("one of ('learned',) or a number > 0", None, None, '')
@@ -390,7 +385,7 @@ class Schema:
         rules (sequence of callable, optional): ``rule(cfg) -> None or message``, run once every entry is fine.
 
     Examples:
-        >>> from dcg.config import ConfigError, Float, Int, Schema
+        >>> from dcg.harness.config import ConfigError, Float, Int, Schema
         >>> schema = Schema({"cycles": Int(low=1), "net": {"lr": Float(low=0, low_open=True)}})
         >>> schema.check({"cycles": 3, "net": {"lr": 0.1}})
         >>> try:
@@ -474,222 +469,6 @@ def _check_entry(name: str, entry: Entry, value: Any) -> None:
     problem = entry.problem(value)
     if problem is not None:
         raise ConfigError(f"{name}={_show(value)}: expected {entry.expected()}" + (f" ({problem})" if problem else ""))
-
-
-# -- the recipes' schemas -------------------------------------------------------------------------------------------
-HER_GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env", "mega", "omega", "vds", "currot")
-"""``recipes/her.py``'s initial-goal proposers (the ``goals`` entry; ``recipes/her.py``'s ``GOALS``)."""
-
-GOALGAN_METHODS = ("goalgan", "directed_goalgan", "targets", *UNIFORM_GOALS)
-"""``recipes/goalgan.py``'s goal proposers (the ``method`` entry)."""
-
-_POSITIVE = Float(low=0, low_open=True)
-_NON_NEGATIVE = Float(low=0)
-_FRACTION = Float(low=0, high=1)
-_COUNT = Int(low=1)
-
-
-def _is_grid(cfg: Mapping[str, Any]) -> bool:
-    return cfg["env"] in LAYOUTS
-
-
-def _needs_targets_file(cfg: Mapping[str, Any]) -> str | None:
-    if not _is_grid(cfg) and not cfg["targets_file"] and cfg.get("goals") != "env":  # goals=env: the env's goals
-        return f"env={cfg['env']} (a gymnasium id) needs targets_file=<torch file of [m, goal_dim] goals>"
-    return None
-
-
-def _uniform_fits_env(key: str) -> Rule:
-    def rule(cfg: Mapping[str, Any]) -> str | None:
-        if cfg[key] == "uniform" and _is_grid(cfg):
-            return f"{key}=uniform is ambiguous on {cfg['env']}: use uniform_box or uniform_feasible"
-        if cfg[key] == "uniform_feasible" and not _is_grid(cfg):
-            return f"{key}=uniform_feasible needs a grid env, one of {sorted(LAYOUTS)}; got env={cfg['env']}"
-        return None
-
-    return rule
-
-
-def _workers_divide_n_envs(cfg: Mapping[str, Any]) -> str | None:
-    if not _is_grid(cfg) and cfg["workers"] > 1 and cfg["n_envs"] % cfg["workers"]:
-        return f"n_envs={cfg['n_envs']} must be a multiple of workers={cfg['workers']}"
-    return None
-
-
-def _multisync_fits(cfg: Mapping[str, Any]) -> str | None:
-    """``collector=multisync``: gymnasium ids, goals chosen without the start states, on the CPU."""
-    if cfg["collector"] != "multisync":
-        return None
-    if _is_grid(cfg):
-        return (
-            f"collector=multisync needs a gymnasium id; env={cfg['env']} is a batched torch grid, fastest in one "
-            "process (use collector=env)"
-        )
-    if cfg["goals"] in ("mega", "omega", "vds"):
-        return (
-            f"collector=multisync cannot run goals={cfg['goals']}: it chooses goals from the start states at reset, "
-            "which exist only in the worker processes (use collector=env)"
-        )
-    if cfg["device"] != "cpu":
-        return f"collector=multisync collects on the CPU; got device={cfg['device']} (use collector=env)"
-    return None
-
-
-def _currot_updates_fit(cfg: Mapping[str, Any]) -> str | None:
-    c = cfg["currot"]
-    if c["episodes_per_update"] >= c["particles"]:
-        return f"currot.episodes_per_update={c['episodes_per_update']} must be below currot.particles={c['particles']}"
-    return None
-
-
-def _gan_needs_a_grid(cfg: Mapping[str, Any]) -> str | None:
-    if cfg["method"] in ("goalgan", "directed_goalgan") and not _is_grid(cfg):
-        return f"method={cfg['method']} needs a grid env, one of {sorted(LAYOUTS)}; got {cfg['env']!r}"
-    return None
-
-
-def _r_min_below_r_max(cfg: Mapping[str, Any]) -> str | None:
-    if cfg["r_min"] >= cfg["r_max"]:
-        return f"r_min must be < r_max, got r_min={cfg['r_min']} and r_max={cfg['r_max']}"
-    return None
-
-
-def _enough_candidates(cfg: Mapping[str, Any]) -> str | None:
-    if cfg["num_candidates"] is not None and cfg["num_candidates"] < cfg["goals_per_iteration"]:
-        return (
-            f"num_candidates={cfg['num_candidates']}: expected null or an int >= goals_per_iteration "
-            f"({cfg['goals_per_iteration']})"
-        )
-    return None
-
-
-_RUN = {  # evaluation, logging, checkpoints: the same in both recipes
-    "eval_every": _COUNT,
-    "n_eval_space": _COUNT,
-    "n_eval_target": _COUNT,
-    "eval_seed": Int(low=0),
-    "checkpoint_every": _COUNT,
-    "keep_checkpoints": Int(low=1, legacy=1),  # runs from before the entry kept one
-    "wandb": Bool(),
-    "wandb_mode": Choice(("offline", "online")),
-    "progress": Bool(),
-    "commit": Commit(optional=True, legacy=None),  # the code's commit, recorded (recipes/confirm.py)
-}
-
-HER_SCHEMA = Schema(
-    {
-        "env": EnvName(),
-        "targets_file": File(optional=True),
-        "horizon": Int(low=1, optional=True),
-        "uniform_env_kwargs": Kwargs(optional=True),
-        "env_kwargs": Kwargs(optional=True),
-        "goals": Choice(HER_GOALS),
-        "seed": Int(low=0),
-        "out": Folder(optional=True),
-        "n_envs": _COUNT,
-        "workers": _COUNT,
-        "collector": Choice(("env", "multisync"), legacy="env"),
-        "device": Device(legacy="cpu"),
-        "cycles": _COUNT,
-        "updates": _COUNT,
-        "batch_size": _COUNT,
-        "buffer_size": _COUNT,
-        "relabel": {"strategy": Choice(STRATEGIES), "k": Int(low=0)},
-        "hidden": Ints(),
-        "activation": Choice(("relu", "tanh")),
-        "lr_actor": _POSITIVE,
-        "lr_critic": _POSITIVE,
-        "polyak": _FRACTION,
-        "action_l2": _NON_NEGATIVE,
-        "gamma": Float(low=0, high=1, high_open=True, optional=True),
-        "clip_obs": _POSITIVE,
-        "random_prob": _FRACTION,
-        "noise_std": _NON_NEGATIVE,
-        "eps": _FRACTION,
-        "n_targets": _COUNT,
-        "discriminator": {
-            "hidden": Ints(),
-            "lr": _POSITIVE,
-            "steps": _COUNT,
-            "pretrain_steps": _COUNT,
-            "pretrain_rollouts": Int(low=0),
-        },
-        "mega": {"candidates": _COUNT, "kde_samples": _COUNT, "bandwidth": _POSITIVE, "initial_cutoff": Float()},
-        "omega": {"beta": Float(), "desired_samples": _COUNT},
-        "vds": {
-            "candidates": _COUNT,
-            "ensemble": Int(low=2),
-            "lr": _POSITIVE,
-            "steps": Int(low=0),
-            "batch_size": _COUNT,
-            "polyak": _FRACTION,
-        },
-        "currot": {"particles": Int(low=2), "perf_lb": _FRACTION, "epsilon": _POSITIVE, "episodes_per_update": _COUNT},
-        **_RUN,
-    },
-    rules=(
-        _needs_targets_file,
-        _uniform_fits_env("goals"),
-        _workers_divide_n_envs,
-        _multisync_fits,
-        _currot_updates_fit,
-    ),
-)
-"""The entries of ``recipes/her.py`` (``recipes/configs/her*.yaml``)."""
-
-GOALGAN_SCHEMA = Schema(
-    {
-        "env": EnvName(),
-        "targets_file": File(optional=True),
-        "method": Choice(GOALGAN_METHODS),
-        "seed": Int(low=0),
-        "out": Folder(optional=True),
-        "iterations": _COUNT,
-        "stop_on_plateau": Int(low=1, optional=True),
-        "plateau_tolerance": _NON_NEGATIVE,
-        "goals_per_iteration": _COUNT,
-        "trials": _COUNT,
-        "new_fraction": _FRACTION,
-        "r_min": _FRACTION,
-        "r_max": _FRACTION,
-        "noise_std": _NON_NEGATIVE,
-        "min_distance": _NON_NEGATIVE,
-        "gan": {
-            "iterations": _COUNT,
-            "batch_size": _COUNT,
-            "pretrain_iterations": _COUNT,
-            "disc_slope": Float(low=0, high=1, high_open=True),
-            "tanh_span": Float(low=0, high=1, low_open=True),
-        },
-        "pretrain_rollouts": Int(low=0),
-        "pretrain_steps": _COUNT,
-        "pretrain_policy": Choice(("random", "policy")),
-        "store": Choice(("mastered", "intermediate")),
-        "on_policy_states": Int(low=0),
-        "eps": _FRACTION,
-        "num_candidates": Int(low=1, optional=True),
-        "n_targets": _COUNT,
-        "discriminator": {"hidden": Ints(), "lr": _POSITIVE, "steps": _COUNT},
-        "policy_scale": AnyOf((Choice(("learned",)), _POSITIVE)),
-        "hidden": Ints(),
-        "lr": _POSITIVE,
-        "gamma": _FRACTION,
-        "lmbda": _FRACTION,
-        "clip_epsilon": _POSITIVE,
-        "epochs": _COUNT,
-        "minibatches": _COUNT,
-        "entropy_coef": _NON_NEGATIVE,
-        "critic_coef": _NON_NEGATIVE,
-        "max_grad_norm": _POSITIVE,
-        "reward_offset": Float(),
-        "clip_obs": _POSITIVE,
-        "ppo_loss": Choice(("tanh_normal", "torchrl")),
-        "device": Device(legacy="cpu"),
-        **_RUN,
-    },
-    rules=(_gan_needs_a_grid, _needs_targets_file, _uniform_fits_env("method"), _r_min_below_r_max, _enough_candidates),
-)
-"""The entries of ``recipes/goalgan.py`` (``recipes/configs/goalgan.yaml``)."""
 
 
 # -- reading a config -----------------------------------------------------------------------------------------------
@@ -803,7 +582,7 @@ def load_config(argv: Sequence[str], default: str | Path, schema: Schema | None 
             ``<dir>/config.yaml`` (then ``config=`` only gives the entries that the run's config predates) and sets
             ``out`` to ``<dir>``: the run goes on there, whatever its ``config.yaml`` says.
         default (str or Path): the recipe's default YAML config.
-        schema (Schema, optional): the recipe's entries (:data:`HER_SCHEMA`, :data:`GOALGAN_SCHEMA`); without it
+        schema (Schema, optional): the recipe's entries (``recipes/recipe_schemas.py``); without it
             the values are not checked.
 
     Returns:
@@ -853,15 +632,15 @@ def load_config(argv: Sequence[str], default: str | Path, schema: Schema | None 
 def run_main(main: Callable[[list[str]], Any], argv: Sequence[str] | None = None) -> None:
     """Runs a recipe's ``main(argv)``; a bad argument or checkpoint ends the process with one line, exit code 2.
 
-    A :class:`ConfigError` or a :class:`~dcg.checkpoint.CheckpointError` prints ``<script>: error: <message>`` on
-    stderr, without a traceback, and exits with code 2 (as ``argparse`` does); anything else propagates.
+    A :class:`ConfigError` or a :class:`~dcg.harness.checkpoint.CheckpointError` prints ``<script>: error: <message>``
+    on stderr, without a traceback, and exits with code 2 (as ``argparse`` does); anything else propagates.
 
     Args:
         main (callable): the recipe's ``main``, given the arguments as a list.
         argv (sequence of str, optional): the arguments. Default ``sys.argv[1:]``.
 
     Examples:
-        >>> from dcg.config import ConfigError, run_main
+        >>> from dcg.harness.config import ConfigError, run_main
         >>> def main(argv):
         ...     raise ConfigError("cycles=-1: expected an int >= 1")
         >>> try:

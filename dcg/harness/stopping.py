@@ -2,9 +2,9 @@
 
 GoalGAN's recipe stops a run with ``stop_on_plateau=<iterations>`` once both its coverage curves stayed within
 ``plateau_tolerance`` for that many iterations (:func:`plateau_reached`); it writes its checkpoint at that iteration
-and :data:`STOPPED_FILE` beside it. ``recipes/sweep.py`` counts such a run as done, and :func:`dcg.runs.load_runs`
-carries its last evaluation to the run's configured length (:func:`carry_past_stop`), so that verdicts and plots
-compare it over the same budget as the runs that went on.
+and :data:`STOPPED_FILE` beside it. ``recipes/sweep.py`` counts such a run as done, and
+:func:`dcg.analysis.runs.load_runs` carries its last evaluation to the run's configured length
+(:func:`carry_past_stop`), so that verdicts and plots compare it over the same budget as the runs that went on.
 """
 
 from __future__ import annotations

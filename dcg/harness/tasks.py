@@ -38,6 +38,7 @@ from dcg.envs import LAYOUTS, GoalEnvBatch, get_layout, make_grid_env
 from dcg.envs.layout import Layout
 from dcg.envs.registry import ensure_registered
 from dcg.evaluation import grid_goal_sets
+from dcg.harness.goal_methods import UNIFORM_GOALS
 from dcg.proposers import EnvGoalProposer, GoalProposer, UniformGoalProposer
 from dcg.reward import GoalEnvReward, GoalReward
 
@@ -119,10 +120,6 @@ class Task:
         return UniformGoalProposer(self.low, self.high, goal_dim=self.goal_dim, feasible=feasible, seed=seed)
 
 
-UNIFORM_GOALS = ("uniform_box", "uniform_feasible", "uniform")
-"""The kinds of uniform goals :meth:`Task.uniform_proposer` makes."""
-
-
 def env_drawn_goals(env: gymnasium.Env, n: int, seed: int) -> torch.Tensor:
     """``n`` goals a GoalEnv draws itself: the ``desired_goal`` of ``n`` resets, the first seeded with ``seed``.
 
@@ -136,7 +133,7 @@ def env_drawn_goals(env: gymnasium.Env, n: int, seed: int) -> torch.Tensor:
 
     Examples:
         >>> import gymnasium, dcg
-        >>> from dcg.tasks import env_drawn_goals
+        >>> from dcg.harness.tasks import env_drawn_goals
         >>> env = gymnasium.make("dcg/CrossGrid-v0")
         >>> goals = env_drawn_goals(env, 3, seed=0)
         >>> goals.shape, bool((goals == env_drawn_goals(env, 3, seed=0)).all())
@@ -199,7 +196,7 @@ def make_task(
             episode length, or with a dense reward.
 
     Examples:
-        >>> from dcg.tasks import make_task
+        >>> from dcg.harness.tasks import make_task
         >>> task = make_task("crossgrid", n_targets=10)
         >>> task.horizon, task.obs_dim, task.goal_dim, task.targets.shape, sorted(task.eval_goals)
         (150, 8, 2, torch.Size([10, 2]), ['space', 'target'])

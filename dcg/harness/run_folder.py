@@ -2,8 +2,8 @@
 
 ``recipes/her.py`` and ``recipes/goalgan.py`` write one folder per run:
 
-* ``config.yaml``: the run's config; ``resume=<folder>`` reads it back (:func:`dcg.config.load_config`) and goes on
-  in ``<folder>``, wherever the run was first written;
+* ``config.yaml``: the run's config; ``resume=<folder>`` reads it back (:func:`dcg.harness.config.load_config`) and
+  goes on in ``<folder>``, wherever the run was first written;
 * ``metrics.csv``: one row per evaluation (and, with ``wandb=true``, the same floats to a
   :class:`~torchrl.record.loggers.WandbLogger` saving to the folder);
 * history files such as ``initial_goals.pt`` or ``goals.pt``: what the curriculum did, for the plots;
@@ -13,11 +13,11 @@
   ``checkpoint.<step><n>/`` (``checkpoint.cycle8/``).
 
 :class:`RunFolder` does that plumbing. A checkpoint is written after the history files it covers, each replaced
-only once complete (:mod:`dcg.checkpoint`), so an interruption leaves the previous checkpoint whole and the history
-files at least as long as it; a resume reads the newest checkpoint that can be read (falling back to an older one
-when it is damaged), and keeps the metrics rows and history entries up to its step. Everything is read with
-``torch.load(..., weights_only=True)`` and buffer dumps are vetted first (:func:`dcg.checkpoint.check_dump`): a run
-folder from someone else cannot run code.
+only once complete (:mod:`dcg.harness.checkpoint`), so an interruption leaves the previous checkpoint whole and the
+history files at least as long as it; a resume reads the newest checkpoint that can be read (falling back to an older
+one when it is damaged), and keeps the metrics rows and history entries up to its step. Everything is read with
+``torch.load(..., weights_only=True)`` and buffer dumps are vetted first (:func:`dcg.harness.checkpoint.check_dump`): a
+run folder from someone else cannot run code.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from typing import Any
 import torch
 import yaml
 
-from dcg.checkpoint import (
+from dcg.harness.checkpoint import (
     CheckpointError,
     check_dump,
     checkpoint_folders,
@@ -42,7 +42,7 @@ from dcg.checkpoint import (
     write_file_atomically,
     write_folder_atomically,
 )
-from dcg.config import ConfigError
+from dcg.harness.config import ConfigError
 
 __all__ = ["RunFolder", "seed_process"]
 
@@ -61,7 +61,7 @@ def seed_process(seed: int) -> None:
 
     Examples:
         >>> import torch
-        >>> from dcg.run_folder import seed_process
+        >>> from dcg.harness.run_folder import seed_process
         >>> seed_process(0)
         >>> a = torch.rand(2)
         >>> seed_process(0)
@@ -102,7 +102,7 @@ class RunFolder:
 
     Examples:
         >>> import tempfile, pathlib, torch
-        >>> from dcg.run_folder import RunFolder
+        >>> from dcg.harness.run_folder import RunFolder
         >>> folder = pathlib.Path(tempfile.mkdtemp()) / "run"
         >>> net = torch.nn.Linear(2, 1)
         >>> run = RunFolder(folder, ["cycle", "loss"], step="cycle", keep_checkpoints=2)
@@ -164,8 +164,8 @@ class RunFolder:
         resumed run must have a readable checkpoint short of its length.
 
         Args:
-            cfg (dict): the recipe's config (:func:`dcg.config.load_config`), with ``out``, ``resume`` and ``seed``;
-                ``keep_checkpoints``, ``wandb`` and ``wandb_mode`` when present.
+            cfg (dict): the recipe's config (:func:`dcg.harness.config.load_config`), with ``out``, ``resume`` and
+                ``seed``; ``keep_checkpoints``, ``wandb`` and ``wandb_mode`` when present.
             columns (sequence of str): the columns of ``metrics.csv``.
 
         Keyword Args:
@@ -183,7 +183,7 @@ class RunFolder:
 
         Examples:
             >>> import tempfile, pathlib
-            >>> from dcg.run_folder import RunFolder
+            >>> from dcg.harness.run_folder import RunFolder
             >>> out = pathlib.Path(tempfile.mkdtemp()) / "run"
             >>> run = RunFolder.start({"out": str(out), "resume": None, "seed": 0}, ["cycle"], step="cycle")
             >>> sorted(p.name for p in out.iterdir()), run.resumed, run.done
@@ -231,10 +231,10 @@ class RunFolder:
     def load_checkpoint(self) -> dict[str, Any]:
         """Reads the newest checkpoint that can be read into :attr:`state`; nothing in the folder changes.
 
-        The checkpoints are tried newest first (:func:`dcg.checkpoint.checkpoint_folders`): ``state.pt`` must load
-        with ``weights_only=True`` and hold the :attr:`step` count, and the buffer dump must pass
-        :func:`dcg.checkpoint.check_dump`. When the newest fails, the log says why and which step the run restarts
-        from; the ones that failed are replaced at the next :meth:`save_checkpoint`.
+        The checkpoints are tried newest first (:func:`dcg.harness.checkpoint.checkpoint_folders`): ``state.pt`` must
+        load with ``weights_only=True`` and hold the :attr:`step` count, and the buffer dump must pass
+        :func:`dcg.harness.checkpoint.check_dump`. When the newest fails, the log says why and which step the run
+        restarts from; the ones that failed are replaced at the next :meth:`save_checkpoint`.
 
         Returns:
             the checkpointed state (:attr:`state`).
@@ -331,7 +331,7 @@ class RunFolder:
 
     def load(self, name: str) -> Any:
         """A history file of the folder (written by :meth:`save_checkpoint`'s ``files``), read with
-        ``weights_only=True`` (:func:`dcg.checkpoint.load_plain`)."""
+        ``weights_only=True`` (:func:`dcg.harness.checkpoint.load_plain`)."""
         return load_plain(self.path / name)
 
     def restore(self, *, buffer: Any = None, **objects: Any) -> None:

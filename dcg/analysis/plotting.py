@@ -1,6 +1,6 @@
 """Pictures of grid layouts (the thesis's Figure 4.1) with optional goals or trajectories drawn on top.
 
-Run ``python -m dcg.plotting --out docs`` to redraw ``docs/crossgrid.png`` and ``docs/mazegrid.png``.
+Run ``python -m dcg.analysis.plotting --out docs`` to redraw ``docs/crossgrid.png`` and ``docs/mazegrid.png``.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ import torch
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Rectangle
 
+from dcg.envs.drawing import draw_layout
 from dcg.envs.layout import LAYOUTS, Layout, get_layout
 
 __all__ = [
@@ -33,70 +33,13 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-WALL_COLOR = "#9e9e9e"
-TARGET_COLOR = "#4a7fd6"
-
-
-def draw_layout(
-    layout: Layout | str,
-    ax: Axes,
-    *,
-    points: torch.Tensor | None = None,
-    point_colors: Sequence | str | None = None,
-    paths: torch.Tensor | None = None,
-    title: str | None = None,
-) -> Axes:
-    """Draw a layout on ``ax``: free space white, walls grey, the target region blue, the start as a black "X".
-
-    Args:
-        layout (Layout or str): the layout or its name.
-        ax (matplotlib Axes): where to draw.
-
-    Keyword Args:
-        points (Tensor, optional): ``[n, 2]`` points (goals) drawn as dots.
-        point_colors (color or sequence of colors, optional): their colours.
-        paths (Tensor, optional): ``[n_paths, T, 2]`` trajectories drawn as thin lines.
-        title (str, optional): the axes title; default the layout's name.
-
-    Returns:
-        the axes.
-
-    Examples:
-        >>> from matplotlib.figure import Figure
-        >>> from dcg.plotting import draw_layout
-        >>> ax = draw_layout("crossgrid", Figure().subplots())
-        >>> ax.get_title()
-        'crossgrid'
-    """
-    layout = get_layout(layout)
-    lo, hi = layout.low, layout.high
-    ax.add_patch(Rectangle((lo, lo), hi - lo, hi - lo, facecolor="white", edgecolor="black", lw=1.5, zorder=0))
-    for x0, y0, x1, y1 in layout.walls:
-        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor=WALL_COLOR, edgecolor="none", zorder=1))
-    tx0, ty0, tx1, ty1 = layout.target
-    ax.add_patch(Rectangle((tx0, ty0), tx1 - tx0, ty1 - ty0, facecolor=TARGET_COLOR, alpha=0.85, zorder=2))
-    if paths is not None:
-        for path in paths.detach().cpu():
-            ax.plot(path[:, 0], path[:, 1], lw=0.6, alpha=0.5, zorder=3)
-    if points is not None:
-        pts = points.detach().cpu()
-        ax.scatter(pts[:, 0], pts[:, 1], s=9, c=point_colors if point_colors is not None else "#d62728", zorder=4)
-    ax.scatter([layout.start[0]], [layout.start[1]], marker="x", s=80, c="black", linewidths=2.5, zorder=5)
-    ax.set_xlim(lo - 0.02, hi + 0.02)
-    ax.set_ylim(lo - 0.02, hi + 0.02)
-    ax.set_aspect("equal")
-    ax.set_xticks([lo, (lo + hi) / 2, hi])
-    ax.set_yticks([lo, (lo + hi) / 2, hi])
-    ax.set_title(title if title is not None else layout.name)
-    return ax
-
 
 def save_layout_png(layout: Layout | str, path: str | Path, *, dpi: int = 120, **kwargs) -> Path:
     """Draw a layout (see :func:`draw_layout` for the keyword arguments) and save it as a PNG file.
 
     Examples:
         >>> import tempfile, pathlib
-        >>> from dcg.plotting import save_layout_png
+        >>> from dcg.analysis.plotting import save_layout_png
         >>> out = save_layout_png("mazegrid", pathlib.Path(tempfile.mkdtemp()) / "maze.png")
         >>> out.exists()
         True
@@ -154,7 +97,7 @@ def mean_ci(values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
     Examples:
         >>> import torch
-        >>> from dcg.plotting import mean_ci
+        >>> from dcg.analysis.plotting import mean_ci
         >>> m, h = mean_ci(torch.tensor([1.0, 2.0, 3.0]))
         >>> round(float(m), 3), round(float(h), 3)
         (2.0, 2.484)
@@ -191,7 +134,7 @@ def summarise_seeds(values: torch.Tensor, fmt: str = "{:.2f}", *, missing: str =
 
     Examples:
         >>> import torch
-        >>> from dcg.plotting import summarise_seeds
+        >>> from dcg.analysis.plotting import summarise_seeds
         >>> summarise_seeds(torch.tensor([0.5, float("nan")]), missing="never")
         '0.50; never'
         >>> summarise_seeds(torch.tensor([1.0, 2.0, 3.0, 4.0, 5.0]), "{:.1f}")
@@ -212,7 +155,7 @@ def steps_to_threshold(x: torch.Tensor, y: torch.Tensor, threshold: float) -> fl
 
     Examples:
         >>> import torch
-        >>> from dcg.plotting import steps_to_threshold
+        >>> from dcg.analysis.plotting import steps_to_threshold
         >>> steps_to_threshold(torch.tensor([10, 20, 30]), torch.tensor([0.1, 0.6, 0.9]), 0.5)
         20.0
     """
@@ -238,7 +181,7 @@ def plot_curves(
     Examples:
         >>> import torch
         >>> from matplotlib.figure import Figure
-        >>> from dcg.plotting import plot_curves
+        >>> from dcg.analysis.plotting import plot_curves
         >>> ax = plot_curves({"a": (torch.arange(3), torch.rand(6, 3))}, Figure().subplots())
         >>> len(ax.lines), len(ax.collections)  # the mean and its band
         (1, 1)
@@ -304,7 +247,7 @@ def plot_goal_snapshots(
 
     Examples:
         >>> import torch
-        >>> from dcg.plotting import plot_goal_snapshots
+        >>> from dcg.analysis.plotting import plot_goal_snapshots
         >>> goals = [torch.rand(5, 2), torch.rand(5, 2)]
         >>> fig = plot_goal_snapshots("crossgrid", goals, [0, 1], goal_labels=[torch.tensor([0, 1, 2, 1, 0])] * 2)
         >>> [ax.get_title() for ax in fig.axes]
