@@ -1,13 +1,14 @@
-# dcg's entry points. `make demo` and `make test` set up .venv on first use (pinned versions, see pyproject.toml).
+# dcg's entry points. `make demo` and `make test` set up .venv on first use, with the exact versions of constraints.txt
+# (pyproject.toml holds the ranges dcg works with; docs/dependencies.md).
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
 .PHONY: setup demo rollouts test test-slow lint pictures hand-pictures
 
-$(VENV)/.installed: pyproject.toml
+$(VENV)/.installed: pyproject.toml constraints.txt
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev,robotics]'
+	$(PY) -m pip install -q -c constraints.txt -e '.[dev,robotics]'
 	touch $@
 
 setup: $(VENV)/.installed
