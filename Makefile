@@ -1,13 +1,14 @@
-# dcg's entry points. `make demo` and `make test` set up .venv on first use (pinned versions, see pyproject.toml).
+# dcg's entry points. `make demo` and `make test` set up .venv on first use, with the exact versions of constraints.txt
+# (pyproject.toml holds the ranges dcg works with; docs/dependencies.md).
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
 .PHONY: setup demo rollouts test test-slow lint pictures hand-pictures
 
-$(VENV)/.installed: pyproject.toml
+$(VENV)/.installed: pyproject.toml constraints.txt
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev,robotics]'
+	$(PY) -m pip install -q -c constraints.txt -e '.[dev,robotics]'
 	touch $@
 
 setup: $(VENV)/.installed
@@ -34,9 +35,9 @@ lint: setup
 	$(VENV)/bin/ruff format --check .
 
 pictures: setup
-	$(PY) -m dcg.plotting --out docs
+	$(PY) -m dcg.analysis.plotting --out docs
 
 # The Shadow Hand pictures of docs/hand/ (headless MuJoCo through EGL; installs Debian's libegl1 if it is missing).
 hand-pictures: setup
 	@ldconfig -p | grep -q libEGL.so.1 || (apt-get update -q && apt-get install -y -q libegl1)
-	MUJOCO_GL=egl $(PY) -m dcg.envs.hand_render --out docs/hand
+	MUJOCO_GL=egl $(PY) -m dcg.analysis.hand_render --out docs/hand

@@ -24,9 +24,9 @@ import torch
 import yaml
 
 from dcg.analysis import statistics
-from dcg.plotting import mean_ci
-from dcg.runs import area_under_curve, final_value
-from dcg.stopping import STOPPED_FILE, carry_past_stop
+from dcg.analysis.plotting import mean_ci
+from dcg.analysis.runs import area_under_curve, final_value
+from dcg.harness.stopping import STOPPED_FILE, carry_past_stop
 
 __all__ = ["ClaimResult", "confirmatory_table", "parse_seeds", "read_preregistration", "study_runs", "analyse_claims"]
 
@@ -154,7 +154,7 @@ class ClaimResult:
 
 def _curves(runs: list[Path], coverage: str, max_steps: float, fill: bool) -> list[dict[str, torch.Tensor]]:
     """Each run's env steps and coverage up to ``max_steps``; with ``fill``, a run stopped on a plateau has its last
-    evaluation carried to its length (:func:`dcg.stopping.carry_past_stop`, as :func:`dcg.runs.load_runs` does)."""
+    evaluation carried to its length (:func:`dcg.harness.stopping.carry_past_stop`, as :func:`dcg.analysis.runs.load_runs` does)."""
     out, key = [], f"coverage_{coverage}"
     for run in runs:
         with (run / "metrics.csv").open() as f:

@@ -10,7 +10,7 @@ from scipy import stats
 
 from dcg.analysis.confirmatory import analyse_claims, confirmatory_table, parse_seeds, read_preregistration
 from dcg.analysis.statistics import holm
-from dcg.runs import area_under_curve
+from dcg.analysis.runs import area_under_curve
 
 ROOT = Path(__file__).resolve().parents[2]
 PREREG = ROOT / "docs" / "preregistration.md"
