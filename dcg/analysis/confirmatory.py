@@ -154,7 +154,8 @@ class ClaimResult:
 
 def _curves(runs: list[Path], coverage: str, max_steps: float, fill: bool) -> list[dict[str, torch.Tensor]]:
     """Each run's env steps and coverage up to ``max_steps``; with ``fill``, a run stopped on a plateau has its last
-    evaluation carried to its length (:func:`dcg.harness.stopping.carry_past_stop`, as :func:`dcg.analysis.runs.load_runs` does)."""
+    evaluation carried to its length (:func:`dcg.harness.stopping.carry_past_stop`, as
+    :func:`dcg.analysis.runs.load_runs` does)."""
     out, key = [], f"coverage_{coverage}"
     for run in runs:
         with (run / "metrics.csv").open() as f:

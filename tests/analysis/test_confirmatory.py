@@ -9,8 +9,8 @@ import yaml
 from scipy import stats
 
 from dcg.analysis.confirmatory import analyse_claims, confirmatory_table, parse_seeds, read_preregistration
-from dcg.analysis.statistics import holm
 from dcg.analysis.runs import area_under_curve
+from dcg.analysis.statistics import holm
 
 ROOT = Path(__file__).resolve().parents[2]
 PREREG = ROOT / "docs" / "preregistration.md"
