@@ -26,13 +26,11 @@ from collections.abc import Callable
 import numpy as np
 import torch
 from tensordict import TensorDict
-from torchrl.data import TensorDictReplayBuffer
 
 from dcg import GoalReward
+from dcg.buffers import HindsightReplayBuffer
 from dcg.envs import CrossGrid
-from dcg.samplers import HindsightSampler
 from dcg.storages import IndexSelectStorage
-from dcg.transforms import HindsightRelabel
 
 logger = logging.getLogger("device_throughput")
 HORIZON = 150
@@ -93,12 +91,8 @@ def sample_chunk(capacity: int, batch: int, device: torch.device) -> Callable[[]
     )
     data["next", "reward"] = GoalReward(0.02)(data["next", "achieved_goal"], data["desired_goal"])  # consistent
     data = data.to(device)
-    sampler = HindsightSampler(strategy="future", k=4)
-    buffer = TensorDictReplayBuffer(
-        storage=IndexSelectStorage(capacity, device=device),
-        sampler=sampler,
-        transform=HindsightRelabel(sampler, GoalReward(0.02)),
-        batch_size=batch,
+    buffer = HindsightReplayBuffer(
+        IndexSelectStorage(capacity, device=device), GoalReward(0.02), strategy="future", k=4, batch_size=batch
     )
     buffer.extend(data)
 

@@ -11,9 +11,9 @@ that other jobs on a shared machine do not inflate one peer more than another:
 
 * ``floor``: TorchRL's plain :class:`~torchrl.data.TensorDictReplayBuffer` with a ``RandomSampler``, sampling the
   same batches without relabelling (gathering 256 rows from a 1M-row storage is the cost no sampler avoids);
-* ``dcg``: :class:`dcg.samplers.HindsightSampler` + :class:`dcg.transforms.HindsightRelabel` in a
-  ``TensorDictReplayBuffer`` over a ``LazyTensorStorage`` (pre-filled through ``extend``, so its bookkeeping is the
-  real one; the full buffer wraps at every write);
+* ``dcg``: :class:`dcg.buffers.HindsightReplayBuffer` (its ``HindsightSampler`` hands the goals to its
+  ``HindsightRelabel`` in the sample info) over a ``LazyTensorStorage`` (pre-filled through ``extend``, so its
+  bookkeeping is the real one; the full buffer wraps at every write);
 * ``floor-gather`` and ``dcg-gather``: the same two on :class:`dcg.storages.IndexSelectStorage`, which packs each
   row's entries together and gathers the sampled rows with ``index_select`` (what ``recipes/her.py`` uses). The
   floor goal compares dcg with the floor on the same storage (``LazyTensorStorage``: what relabelling adds); the
@@ -55,10 +55,9 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import HERReplayBuffer, LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
 
+from dcg.buffers import HindsightReplayBuffer
 from dcg.reward import GoalReward
-from dcg.samplers import HindsightSampler
 from dcg.storages import IndexSelectStorage
-from dcg.transforms import HindsightRelabel
 
 EPISODE = 50
 N_ENVS = 2
@@ -121,11 +120,12 @@ def make_floor(prefill, writes, capacity, storage=LazyTensorStorage, name="floor
 
 
 def make_dcg(prefill, writes, capacity, storage=LazyTensorStorage, name="dcg"):
-    sampler = HindsightSampler(strategy="future", relabel_ratio=RATIO)
-    rb = TensorDictReplayBuffer(
-        storage=storage(capacity),
-        sampler=sampler,
-        transform=HindsightRelabel(sampler, REWARD, check_data=False),  # synthetic data: rewards all -1
+    rb = HindsightReplayBuffer(
+        storage(capacity),
+        REWARD,
+        strategy="future",
+        relabel_ratio=RATIO,
+        check_data=False,  # synthetic data: rewards all -1
         batch_size=BATCH,
     )
     _extend_in_chunks(rb, prefill)
@@ -297,7 +297,7 @@ def run_size(goal, obs, act, args) -> dict[str, float]:
 LABELS = {
     "floor": "TorchRL TensorDictReplayBuffer + RandomSampler, no relabelling",
     "floor-gather": "the same on dcg's IndexSelectStorage",
-    "dcg": "dcg HindsightSampler + HindsightRelabel, LazyTensorStorage",
+    "dcg": "dcg HindsightReplayBuffer, LazyTensorStorage",
     "dcg-gather": "the same on dcg's IndexSelectStorage (as recipes/her.py runs it)",
     "torchrl-her": 'torchrl.data.HERReplayBuffer, achieved_goal_key=("next", "achieved_goal")',
     "sb3-her": "stable_baselines3 HerReplayBuffer, n_envs=2, DummyVecEnv",

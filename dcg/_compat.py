@@ -41,10 +41,12 @@ __all__ = [
     "sampler_generator",
     "robot_simulate_step",
     "samples_goals",
+    "sample_rows",
     "set_storage_tensors",
     "soft_update_pairs",
     "storage_tensors",
     "tensordict_unchecked",
+    "transform_holder",
     "upstream_changed",
 ]
 
@@ -91,6 +93,7 @@ _REACH_ENV = "gymnasium_robotics.envs.shadow_dexterous_hand.reach.MujocoHandReac
 OVERRIDDEN_HOOKS: tuple[tuple[str, str, str, str], ...] = (
     ("torch", "torch.nn.Module", "_apply", "dcg.modules.discriminator.TargetDiscriminator, dcg.modules.lsgan.LSGAN"),
     ("torchrl", "torchrl.data.LazyTensorStorage", "_init_standard", "dcg.storages.IndexSelectStorage"),
+    ("torchrl", "torchrl.data.TensorDictReplayBuffer", "_sample", "dcg.buffers.HindsightReplayBuffer"),
     ("gymnasium-robotics", _ROBOT_ENV, "_initialize_simulation", "dcg.envs.hand"),
     ("gymnasium-robotics", _ROBOT_ENV, "_env_setup", "dcg.envs.hand"),
     ("gymnasium-robotics", _ROBOT_ENV, "_reset_sim", "dcg.envs.hand.HandBlockRotateXEnv"),
@@ -106,6 +109,9 @@ OVERRIDDEN_HOOKS: tuple[tuple[str, str, str, str], ...] = (
 
 * ``nn.Module._apply``: every ``.to()`` / ``.cuda()`` / ``.double()`` / ... goes through it; dcg's modules that own an
   optimizer re-cast its moments there.
+* ``TensorDictReplayBuffer._sample``: ``sample`` (and its prefetching threads) call it for the rows, their info and
+  the transformed data; :class:`dcg.buffers.HindsightReplayBuffer` relabels there, between the gather and the
+  buffer's transforms (with :func:`sample_rows`).
 * ``LazyTensorStorage._init_standard``: allocates the storage at the first write (when not ``shared_init``);
   :class:`dcg.storages.IndexSelectStorage` packs the new entries there.
 * the gymnasium-robotics hooks: ``MujocoRobotEnv.__init__`` calls ``_initialize_simulation`` then ``_env_setup``;
@@ -165,6 +171,53 @@ def storage_tensors(storage: Any) -> Any:
         torch.Size([10, 3])
     """
     return storage._storage
+
+
+def sample_rows(buffer: Any, batch_size: int) -> tuple[Any, dict]:
+    """What ``ReplayBuffer._sample`` does before the transforms: the sampler's rows and info, and the rows gathered.
+
+    Mirrors ``torchrl.data.ReplayBuffer._sample`` (torchrl 0.14.1): the sampler and the storage read under the
+    buffer's ``_replay_lock`` and ``_write_lock``, ``info["index"]`` (and the writer's generations) set, then the
+    buffer's ``_collate_fn``. The caller applies the transforms.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+        >>> from dcg._compat import sample_rows
+        >>> buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(4))
+        >>> _ = buffer.extend(TensorDict(obs=torch.arange(4.0), batch_size=[4]))
+        >>> data, info = sample_rows(buffer, 3)
+        >>> data.shape, info["index"].shape
+        (torch.Size([3]), torch.Size([3]))
+    """
+    with buffer._replay_lock, buffer._write_lock:
+        index, info = buffer._sampler.sample(buffer._storage, batch_size)
+        info["index"] = index
+        if buffer._writer.tracks_generations:
+            info["index_generation"] = buffer._writer.generations_of(index)
+        data = buffer._storage.get(index)
+    return buffer._collate_fn(data), info
+
+
+def transform_holder(transform: Any) -> Any:
+    """The ``Compose`` or env that directly holds ``transform`` (``None`` when it stands alone).
+
+    Reads the weak reference ``torchrl.envs.Transform._container`` (torchrl 0.14.1); the public ``container``
+    climbs past every ``Compose`` to the env, and raises for a transform in a ``Compose`` without env.
+
+    Examples:
+        >>> from torchrl.envs import Compose, StepCounter
+        >>> from dcg._compat import transform_holder
+        >>> counter = StepCounter()
+        >>> transform_holder(counter) is None
+        True
+        >>> compose = Compose(counter)
+        >>> transform_holder(counter) is compose
+        True
+    """
+    ref = transform.__dict__.get("_container")
+    return ref() if ref is not None else None
 
 
 def sampler_generator(sampler: Any) -> torch.Generator | None:

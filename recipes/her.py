@@ -25,7 +25,7 @@ rows after it are dropped). Checkpoints are read as tensors and plain containers
 Each cycle collects ``n_envs`` episodes in parallel with a stock TorchRL ``Collector`` over
 ``TransformedEnv(<env>, ResetGoal(proposer))`` (``<env>``: a batched grid env, or for a gymnasium GoalEnv id a
 ``GoalEnvBatch``, or a ``ParallelEnv`` of ``workers`` of them; see ``dcg.tasks``), stores them in a
-``TensorDictReplayBuffer`` whose ``HindsightSampler`` + ``HindsightRelabel`` replay future achieved goals, and runs
+``HindsightReplayBuffer`` (dcg.buffers) whose sampler and relabelling replay future achieved goals, and runs
 ``updates`` DDPG steps
 (``HERDDPGLoss``: TorchRL's ``DDPGLoss`` with clipped targets and an action penalty). The proposer sees each
 cycle's episodes (``proposer.observe``): Directed HER rates their achieved goals with the target discriminator and
@@ -76,11 +76,11 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
-from torchrl.data import TensorDictReplayBuffer
 from torchrl.envs import TransformedEnv
 from torchrl.modules import MLP
 from tqdm import tqdm
 
+from dcg.buffers import HindsightReplayBuffer
 from dcg.collectors import DriverGoalCollector
 from dcg.config import HER_SCHEMA, load_config, run_main
 from dcg.evaluation import coverage
@@ -99,10 +99,9 @@ from dcg.proposers import (
 )
 from dcg.proposers.env_goals import EnvOwnGoals
 from dcg.run_folder import RunFolder
-from dcg.samplers import HindsightSampler
 from dcg.storages import IndexSelectStorage
 from dcg.tasks import UNIFORM_GOALS, Task, make_task
-from dcg.transforms import HindsightRelabel, ResetGoal
+from dcg.transforms import ResetGoal
 
 GOALS = ("targets", "l2", "directed", "directed_prio", *UNIFORM_GOALS, "env", "mega", "omega", "vds", "currot")
 METRICS = [
@@ -382,13 +381,14 @@ def attach_agent(proposer: GoalProposer, agent: Agent) -> None:
         proposer.attach_agent(**{name: functions[name] for name in proposer.needs_agent})
 
 
-def build_buffer(cfg: dict, task: Task) -> TensorDictReplayBuffer:
-    """The replay buffer; its sampler draws hindsight goals (future achieved goals) and the transform relabels."""
-    sampler = HindsightSampler(strategy=cfg["relabel"]["strategy"], k=cfg["relabel"]["k"])
-    return TensorDictReplayBuffer(
-        storage=IndexSelectStorage(cfg["buffer_size"], device=torch.device(cfg["device"])),
-        sampler=sampler,
-        transform=HindsightRelabel(sampler, task.reward_fn, terminate_on_success=task.terminate_on_success),
+def build_buffer(cfg: dict, task: Task) -> HindsightReplayBuffer:
+    """The replay buffer: hindsight goals (future achieved goals of the same trajectory), relabelled in every sample."""
+    return HindsightReplayBuffer(
+        IndexSelectStorage(cfg["buffer_size"], device=torch.device(cfg["device"])),
+        task.reward_fn,
+        strategy=cfg["relabel"]["strategy"],
+        k=cfg["relabel"]["k"],
+        terminate_on_success=task.terminate_on_success,
         batch_size=cfg["batch_size"],
     )
 
@@ -409,7 +409,7 @@ def save_checkpoint(
     run: RunFolder,
     agent: Agent,
     proposer: GoalProposer,
-    buffer: TensorDictReplayBuffer,
+    buffer: HindsightReplayBuffer,
     initial_goals: list[torch.Tensor],
     counters: dict[str, Any],
 ) -> None:
@@ -473,7 +473,7 @@ def store(
     initial_goals: list[torch.Tensor],
     agent: Agent,
     proposer: GoalProposer,
-    buffer: TensorDictReplayBuffer,
+    buffer: HindsightReplayBuffer,
 ) -> int:
     """Files a cycle's episodes: trajectory ids, initial goals, proposer, normalisers, replay buffer.
 
@@ -503,7 +503,7 @@ def update(agent: Agent, batch: TensorDictBase) -> TensorDictBase:
     return losses
 
 
-def train(agent: Agent, buffer: TensorDictReplayBuffer, updates: int) -> tuple[TensorDictBase, TensorDictBase]:
+def train(agent: Agent, buffer: HindsightReplayBuffer, updates: int) -> tuple[TensorDictBase, TensorDictBase]:
     """``updates`` DDPG steps on batches sampled (and relabelled) from the buffer; the last losses and batch."""
     for _ in range(updates):
         batch = buffer.sample()

@@ -1,7 +1,7 @@
 """A stock TorchRL loop with dcg's goal layer: DDPG + hindsight relabelling on CrossGrid, in a short run.
 
-Collector -> TransformedEnv(CrossGrid, ResetGoal(uniform proposer)) -> TensorDictReplayBuffer(HindsightSampler,
-Compose(HindsightRelabel, CatTensors)) -> DDPGLoss. Nothing here is specific to dcg except the three goal pieces;
+Collector -> TransformedEnv(CrossGrid, ResetGoal(uniform proposer)) -> HindsightReplayBuffer(future, k=4,
+goal_input="policy_input") -> DDPGLoss. Nothing here is specific to dcg except the three goal pieces;
 the full Directed HER recipe builds on the same skeleton.
 
     python recipes/her_minimal.py                # 20 cycles of 8 episodes: 24,000 env steps, 800 updates
@@ -24,16 +24,16 @@ import sys
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.collectors import Collector
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data import LazyTensorStorage
 from torchrl.envs import CatTensors, Compose, TransformedEnv
 from torchrl.modules import MLP, AdditiveGaussianModule, TanhModule, ValueOperator
 from torchrl.objectives import DDPGLoss, SoftUpdate
 
+from dcg.buffers import HindsightReplayBuffer
 from dcg.envs import CROSSGRID, CrossGrid
 from dcg.proposers import UniformGoalProposer
 from dcg.reward import GoalReward
-from dcg.samplers import HindsightSampler
-from dcg.transforms import HindsightRelabel, ResetGoal
+from dcg.transforms import ResetGoal
 
 parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
 parser.add_argument("--envs", type=int, default=8)
@@ -73,18 +73,14 @@ target_update = SoftUpdate(loss, eps=0.95)
 optim_actor = torch.optim.Adam(loss.actor_network_params.parameters(), lr=1e-3)
 optim_critic = torch.optim.Adam(loss.value_network_params.parameters(), lr=1e-3)
 
-# -- buffer: hindsight goals from the same trajectory, relabelled before the observation-goal concatenation --------
-sampler = HindsightSampler(strategy="future", k=4)
-buffer = TensorDictReplayBuffer(
-    storage=LazyTensorStorage(100_000),
-    sampler=sampler,
-    transform=Compose(
-        HindsightRelabel(sampler, GoalReward(0.02)),
-        policy_input.clone(),
-        CatTensors(
-            [("next", "observation"), ("next", "desired_goal")], ("next", "policy_input"), del_keys=False, sort=False
-        ),
-    ),
+# -- buffer: hindsight goals from the same trajectory; policy_input and ("next", "policy_input") are made from the
+# relabelled goal, after the relabelling -----------------------------------------------------------------------------
+buffer = HindsightReplayBuffer(
+    LazyTensorStorage(100_000),
+    GoalReward(0.02),
+    strategy="future",
+    k=4,
+    goal_input="policy_input",
     batch_size=args.batch,
 )
 

@@ -4,18 +4,17 @@ CUDA is available (``benchmarks/gpu_check.sh`` runs this file on a GPU machine).
 import pytest
 import torch
 from tensordict import TensorDict
-from torchrl.data import TensorDictReplayBuffer
 from torchrl.envs import TransformedEnv
 
 from dcg import GoalReward
+from dcg.buffers import HindsightReplayBuffer
 from dcg.envs import CrossGrid, GoalEnvBatch, MazeGrid
 from dcg.envs.gym import GridGoalVectorEnv
 from dcg.modules import LSGAN, RunningNormalizer, TargetDiscriminator
 from dcg.proposers import TargetGoalProposer, UniformGoalProposer
-from dcg.samplers import HindsightSampler
 from dcg.storages import IndexSelectStorage
 from dcg.tasks import make_task
-from dcg.transforms import HindsightRelabel, ResetGoal
+from dcg.transforms import ResetGoal
 from tests.recipes.recipe_files import load, metrics
 from tests.recipes.test_her_recipe import TINY
 
@@ -89,12 +88,8 @@ def test_hindsight_buffer_on_a_device_storage(device):
     )
     data["next", "reward"] = GoalReward(0.02)(data["next", "achieved_goal"], data["desired_goal"])
     data = data.to(device)
-    sampler = HindsightSampler(strategy="future", k=4)
-    buffer = TensorDictReplayBuffer(
-        storage=IndexSelectStorage(100, device=device),
-        sampler=sampler,
-        transform=HindsightRelabel(sampler, GoalReward(0.02)),
-        batch_size=16,
+    buffer = HindsightReplayBuffer(
+        IndexSelectStorage(100, device=device), GoalReward(0.02), strategy="future", k=4, batch_size=16
     )
     buffer.extend(data)
     batch = buffer.sample()

@@ -2,8 +2,10 @@
 
 :class:`HindsightSampler` is a ``torchrl.data`` :class:`~torchrl.data.replay_buffers.Sampler`: it draws transitions
 uniformly and, for a fraction of them, a hindsight goal: the ``("next", "achieved_goal")`` of another step *of the
-same trajectory*. The goals reach the sampled batch through :class:`dcg.transforms.HindsightRelabel`, the first
-transform of the buffer, which writes them, recomputes the reward and marks the relabelled rows.
+same trajectory*. Like TorchRL's samplers it hands this per-sample data to the buffer in the sample's info
+(``("hindsight", "goal")``, ``("hindsight", "relabel")``, ...: :func:`info_keys`); the relabelling
+(:class:`dcg.transforms.HindsightRelabel`) reads it from there. :class:`dcg.buffers.HindsightReplayBuffer` wires the
+two together.
 
 Bookkeeping (:class:`~dcg.samplers.trajectory_index.TrajectoryIndex`): every stored row knows its trajectory slot
 and its step within the trajectory, and every trajectory slot keeps a small table from step to storage row plus the
@@ -21,7 +23,7 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import torch
@@ -33,7 +35,7 @@ from dcg._compat import sampler_generator, storage_tensors
 from dcg.samplers.strategies import GOAL_STEP, STRATEGIES, HindsightStrategy, random_goal_row, uniform_below
 from dcg.samplers.trajectory_index import TrajectoryIndex
 
-__all__ = ["STRATEGIES", "HindsightSampler", "HindsightStrategy", "Relabelling"]
+__all__ = ["INFO_KEY", "STRATEGIES", "HindsightSampler", "HindsightStrategy", "info_keys"]
 
 logger = logging.getLogger(__name__)
 
@@ -45,30 +47,21 @@ def _as_key(key: NestedKey) -> NestedKey:
     return key[0] if len(key) == 1 else key
 
 
-class Relabelling(NamedTuple):
-    """The hindsight goals of one sample, as :meth:`HindsightSampler.take_relabelling` hands them out.
+INFO_KEY = "hindsight"
+"""Where :class:`HindsightSampler` puts a sample's hindsight data in the sample's info (see :func:`info_keys`)."""
 
-    Attributes:
-        index (tensor [B]): the sampled storage rows.
-        goal_rows (tensor [B]): the storage rows whose achieved goal is each row's goal (``index`` where not
-            relabelled).
-        goals (tensor [B, goal_dim]): the goals, the ``achieved_goal_key`` entries of ``goal_rows``.
-        relabel (tensor [B], bool): which rows are relabelled.
+
+def info_keys(info_key: NestedKey = INFO_KEY) -> dict[str, NestedKey]:
+    """The info entries of a :class:`HindsightSampler` sample, by name: ``goal``, ``goal_row``, ``relabel``, and
+    ``reward`` / ``success`` when the sampler was given a ``reward_fn``.
 
     Examples:
-        >>> import torch
-        >>> from dcg.samplers.hindsight import Relabelling
-        >>> rows, relabel = torch.tensor([3, 4]), torch.tensor([True, False])
-        >>> relabelling = Relabelling(rows, torch.tensor([5, 4]), torch.zeros(2, 2), relabel)
-        >>> index, goal_rows, goals, relabel = relabelling  # unpacks like a tuple
-        >>> relabelling.goal_rows[relabelling.relabel].tolist()
-        [5]
+        >>> from dcg.samplers.hindsight import info_keys
+        >>> info_keys()["goal"]
+        ('hindsight', 'goal')
     """
-
-    index: torch.Tensor
-    goal_rows: torch.Tensor
-    goals: torch.Tensor
-    relabel: torch.Tensor
+    prefix = (info_key,) if isinstance(info_key, str) else tuple(info_key)
+    return {name: (*prefix, name) for name in ("goal", "goal_row", "relabel", "reward", "success")}
 
 
 @dataclass
@@ -81,9 +74,20 @@ class _Block:
     goal_rows: torch.Tensor
     goals: torch.Tensor
     relabel: torch.Tensor
-    achieved: torch.Tensor  # the sampled rows' own achieved goals
+    achieved: torch.Tensor | None  # the sampled rows' own achieved goals (with a reward_fn)
     used: int = 0  # batches handed out
-    rewards: tuple | None = None  # (reward_and_success, reward, success) for all the batches, computed on first use
+    rewards: tuple | None = None  # (reward, success) for all the batches, computed on first use
+
+
+def _reward_and_success(reward_fn: Callable, achieved: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """``reward_fn``'s reward and success of ``achieved`` for ``goal`` (one distance computation for a
+    :class:`~dcg.reward.GoalReward`; success ``reward == 0`` for a plain callable without a ``success`` method)."""
+    both = getattr(reward_fn, "reward_and_success", None)
+    if both is not None:
+        return both(achieved, goal)
+    reward = reward_fn(achieved, goal)
+    success_fn = getattr(reward_fn, "success", None)
+    return reward, success_fn(achieved, goal) if success_fn is not None else reward == 0
 
 
 class HindsightSampler(Sampler):
@@ -109,11 +113,13 @@ class HindsightSampler(Sampler):
     writing. Data without that key is split at ``done_key`` flags and must then come from one env, in time order.
 
     The sampler expects a buffer with a 1-D storage of single transitions (flatten collector batches with
-    ``data.reshape(-1)``) and the default round-robin writer, and it must be paired with
-    :class:`dcg.transforms.HindsightRelabel` as the buffer's first transform, which applies the goals. Store the
-    data without entries computed from the goal (a ``CatTensors`` of observation and goal run in the env): they would
-    keep the pre-relabel goal. Compute them in the buffer's transform, after the relabel, as the example below does;
-    ``HindsightRelabel`` refuses, at the first sample, stored data holding such an entry.
+    ``data.reshape(-1)``) and the default round-robin writer. Its :meth:`sample` returns the rows and an info dict
+    that holds, per row, the hindsight goal, its storage row and whether the row is relabelled (and, with a
+    ``reward_fn``, the hindsight reward and success, computed once per ``batches_ahead`` batches); a
+    ``TensorDictReplayBuffer`` writes these entries into the sample, under ``info_key``. They are applied by
+    :class:`dcg.transforms.HindsightRelabel`, called on the sample; :class:`dcg.buffers.HindsightReplayBuffer` does
+    this for you, before the buffer's own transforms, so that entries computed from the goal (a ``CatTensors`` of
+    observation and goal) see the relabelled goal. Prefer it: it checks the whole combination when it is built.
 
     Keyword Args:
         strategy (HindsightStrategy or str): ``"future"`` (default), ``"final"``, ``"episode"`` or ``"random"``.
@@ -128,8 +134,15 @@ class HindsightSampler(Sampler):
             Python overhead is shared by that many samples. The prepared batches are dropped, unused, at the next
             write through the buffer, so every sample reflects the data written before it; ``1`` draws per sample.
             A change of ``strategy`` or ``relabel_ratio`` applies from the next draw.
+        reward_fn (GoalReward or callable, optional): the goal reward; when given, the info also holds each row's
+            hindsight reward and success (``reward_fn(achieved, goal)`` on the ``achieved_goal_key`` of the row),
+            which :class:`~dcg.transforms.HindsightRelabel` then uses. Default ``None``: the relabelling computes them.
+        info_key (NestedKey): where the info entries go (see :func:`info_keys`). Default ``"hindsight"``.
 
     Examples:
+        The sampler in a plain ``TensorDictReplayBuffer``: the sample holds the hindsight data, and
+        :class:`~dcg.transforms.HindsightRelabel` applies it, before anything that reads the goal.
+
         >>> import torch
         >>> from tensordict import TensorDict
         >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
@@ -138,32 +151,33 @@ class HindsightSampler(Sampler):
         >>> from dcg.samplers import HindsightSampler
         >>> from dcg.transforms import HindsightRelabel
         >>> sampler = HindsightSampler(strategy="future", relabel_ratio=0.8)
-        >>> buffer = TensorDictReplayBuffer(
-        ...     storage=LazyTensorStorage(1000),
-        ...     sampler=sampler,
-        ...     transform=Compose(
-        ...         HindsightRelabel(sampler, GoalReward(0.02)),  # first: relabel ...
-        ...         CatTensors(["observation", "desired_goal"], "policy_input", del_keys=False, sort=False),  # ... then
-        ...     ),
-        ...     batch_size=32,
-        ... )
+        >>> buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(1000), sampler=sampler, batch_size=32)
         >>> T = 10  # one episode of a point walking along x
         >>> pos = torch.linspace(0, 1, T + 1)[:, None].expand(T + 1, 2)
         >>> episode = TensorDict(
         ...     {
-        ...         "observation": pos[:-1], "achieved_goal": pos[:-1], "desired_goal": torch.full((T, 2), 5.0),
+        ...         "observation": pos[:-1], "desired_goal": torch.full((T, 2), 5.0),
         ...         "collector": {"traj_ids": torch.zeros(T, dtype=torch.long)},
-        ...         "next": {"achieved_goal": pos[1:], "reward": -torch.ones(T, 1),
-        ...                  "done": torch.arange(T)[:, None] == T - 1},
+        ...         "next": {"observation": pos[1:], "achieved_goal": pos[1:], "desired_goal": torch.full((T, 2), 5.0),
+        ...                  "reward": -torch.ones(T, 1), "done": torch.arange(T)[:, None] == T - 1},
         ...     },
         ...     batch_size=[T],
         ... )
         >>> _ = buffer.extend(episode)
-        >>> batch = buffer.sample()
+        >>> sample = buffer.sample()
+        >>> sample["hindsight", "goal"].shape, sample["hindsight", "relabel"].dtype
+        (torch.Size([32, 2]), torch.bool)
+        >>> relabel = Compose(
+        ...     HindsightRelabel(GoalReward(0.02)),  # first: relabel ...
+        ...     CatTensors(["observation", "desired_goal"], "policy_input", del_keys=False, sort=False),  # ... then
+        ...     CatTensors([("next", "observation"), ("next", "desired_goal")], ("next", "policy_input"),
+        ...                del_keys=False, sort=False),
+        ... )
+        >>> batch = relabel(sample)
         >>> relabelled = batch["relabelled"].squeeze(-1)
         >>> bool((batch["desired_goal"][relabelled] <= 1).all())  # hindsight goals come from the trajectory
         True
-        >>> bool((batch["policy_input"][:, -2:] == batch["desired_goal"]).all())  # CatTensors saw the new goal
+        >>> bool((batch["next", "policy_input"][:, -2:] == batch["desired_goal"]).all())  # CatTensors saw the new goal
         True
     """
 
@@ -177,6 +191,8 @@ class HindsightSampler(Sampler):
         traj_key: NestedKey = ("collector", "traj_ids"),
         done_key: NestedKey = ("next", "done"),
         batches_ahead: int = 20,
+        reward_fn: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
+        info_key: NestedKey = INFO_KEY,
     ) -> None:
         strategy = HindsightStrategy.parse(strategy)
         if k is not None and relabel_ratio is not None:
@@ -198,7 +214,13 @@ class HindsightSampler(Sampler):
         self.achieved_goal_key = _as_key(achieved_goal_key)
         self.traj_key = _as_key(traj_key)
         self.done_key = _as_key(done_key)
-        self._local = threading.local()
+        self.info_key = _as_key(info_key)
+        self._info_keys = info_keys(self.info_key)
+        if reward_fn is not None and not callable(reward_fn):
+            raise TypeError(
+                f"reward_fn must be a GoalReward or a callable (achieved, desired) -> reward, got {reward_fn!r}."
+            )
+        self.reward_fn = reward_fn
         self._reset_bookkeeping()
 
     @property
@@ -279,7 +301,12 @@ class HindsightSampler(Sampler):
 
     # -- sampling ---------------------------------------------------------------------------------------------
     def sample(self, storage: Storage, batch_size: int) -> tuple[torch.Tensor, dict]:
-        """Draws ``batch_size`` transitions uniformly and their hindsight goals (handed to the relabel transform)."""
+        """Draws ``batch_size`` transitions uniformly and their hindsight goals.
+
+        Returns:
+            ``(index, info)``: the storage rows ``[batch_size]`` and the info entries of :func:`info_keys` (the goals
+            ``[batch_size, goal_dim]``, their storage rows, the relabel mask, and the rewards with a ``reward_fn``).
+        """
         n = len(storage)
         if n == 0:
             raise RuntimeError("Cannot sample from an empty replay buffer.")
@@ -290,11 +317,16 @@ class HindsightSampler(Sampler):
                 block = self._ahead = _Block(n, batch_size, *self._draw(storage, n, batch_size * self.batches_ahead))
             rows = slice(block.used * batch_size, (block.used + 1) * batch_size)
             block.used += 1
-        self._local.pending = Relabelling(
-            block.index[rows], block.goal_rows[rows], block.goals[rows], block.relabel[rows]
-        )
-        self._local.block = (block, rows)
-        return self._local.pending.index, {}
+            keys = self._info_keys
+            info = {
+                keys["goal"]: block.goals[rows],
+                keys["goal_row"]: block.goal_rows[rows],
+                keys["relabel"]: block.relabel[rows],
+            }
+            if self.reward_fn is not None:
+                reward, success = self._block_rewards(block)
+                info[keys["reward"]], info[keys["success"]] = reward[rows], success[rows]
+        return block.index[rows], info
 
     def _draw(self, storage: Storage, n: int, size: int) -> tuple[torch.Tensor, ...]:
         """``size`` uniform rows of the ``n`` stored, their relabel decisions, goal rows, goals and achieved goals."""
@@ -334,44 +366,19 @@ class HindsightSampler(Sampler):
         goal_rows = torch.from_numpy(np.where(relabel, goal_rows, index_np))
         on_cpu = achieved.device.type == "cpu"
         goals = achieved.index_select(0, goal_rows if on_cpu else goal_rows.to(achieved.device))
-        own = achieved.index_select(0, index if on_cpu else index.to(achieved.device))  # for the block's rewards
+        own = None
+        if self.reward_fn is not None:  # the rows' own achieved goals, for the block's rewards
+            own = achieved.index_select(0, index if on_cpu else index.to(achieved.device))
         return index, goal_rows, goals, torch.from_numpy(relabel), own
 
-    def take_relabelling(self, batch_size: int) -> Relabelling:
-        """Returns (and forgets) the last sample's :class:`Relabelling` (index, goal rows, goals, relabel mask) of
-        this thread.
-
-        Called by :class:`dcg.transforms.HindsightRelabel`; the buffer runs the sampler and its transforms in the
-        same thread, so concurrent (prefetching) samples never mix up their goals.
-        """
-        pending = getattr(self._local, "pending", None)
-        self._local.pending = None
-        if pending is None:
-            raise RuntimeError(
-                "HindsightRelabel found no hindsight goals: it must be a transform of the replay buffer whose "
-                "sampler is this HindsightSampler, and run once per sample."
-            )
-        if len(pending.index) != batch_size:
-            raise RuntimeError(
-                f"HindsightRelabel got a batch of {batch_size} rows but the sampler drew {len(pending.index)}: it must "
-                "be the buffer's first transform."
-            )
-        return pending
-
-    def take_rewards(self, reward_and_success: Callable) -> tuple[torch.Tensor, torch.Tensor]:
-        """The hindsight reward and success of the last sample's rows, for the goals :meth:`take_relabelling` gave.
-
-        ``reward_and_success(achieved, goals) -> (reward, success)`` is called once for all the batches drawn
-        together (see ``batches_ahead``), on the sampled rows' ``achieved_goal_key`` and their hindsight goals, and
-        the slice of this sample is returned. (Rows that are not relabelled get their own achieved goal as the
-        "goal" there; the transform keeps their stored reward.) Call it after :meth:`take_relabelling`, with the same
-        function for every sample.
-        """
-        block, rows = self._local.block
-        with self._ahead_lock:
-            if block.rewards is None or block.rewards[0] != reward_and_success:  # bound methods compare equal
-                block.rewards = (reward_and_success, *reward_and_success(block.achieved, block.goals))
-        return block.rewards[1][rows], block.rewards[2][rows]
+    def _block_rewards(self, block: _Block) -> tuple[torch.Tensor, torch.Tensor]:
+        """The hindsight reward and success of all the block's rows, computed once (``reward_fn`` on the sampled
+        rows' achieved goals and their goals; rows that are not relabelled get their own achieved goal as the "goal"
+        there, and the relabelling keeps their stored reward)."""
+        if block.rewards is None:
+            with torch.no_grad():
+                block.rewards = _reward_and_success(self.reward_fn, block.achieved, block.goals)
+        return block.rewards
 
     def trajectory_of(self, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The ``(trajectory id, step)`` the sampler holds for storage rows (processed writes only; id -1: none)."""
@@ -402,15 +409,6 @@ class HindsightSampler(Sampler):
 
     def loads(self, path: str | Path) -> None:
         self.load_state_dict(torch.load(Path(path) / "hindsight_sampler.pt", weights_only=True))  # tensors, no code
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = super().__getstate__()
-        state.pop("_local", None)
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._local = threading.local()
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(strategy={self.strategy.value!r}, relabel_ratio={self.relabel_ratio})"

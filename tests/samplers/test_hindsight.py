@@ -8,6 +8,7 @@ for every storage row, which trajectory and step it holds and which steps of tha
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections import defaultdict
@@ -17,9 +18,10 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, ListStorage, TensorDictReplayBuffer
 
+from dcg.buffers import HindsightReplayBuffer
 from dcg.reward import GoalReward
 from dcg.samplers import HindsightSampler
-from dcg.samplers.hindsight import STRATEGIES, HindsightStrategy, Relabelling
+from dcg.samplers.hindsight import STRATEGIES, HindsightStrategy, info_keys
 from dcg.transforms import HindsightRelabel
 
 # -- data ---------------------------------------------------------------------------------------------------------
@@ -135,15 +137,19 @@ def check_draws(strategy, index, goal_rows, goals, relabel, rows, steps, next_ac
     return n_relabelled
 
 
+KEYS = info_keys()
+
+
 def draw(sampler: HindsightSampler, rb: TensorDictReplayBuffer, batch_size: int):
-    sampler.sample(rb.storage, batch_size)
-    return sampler.take_relabelling(batch_size)
+    """``(index, goal_rows, goals, relabel)`` of one sample, from the sampler's info."""
+    index, info = sampler.sample(rb.storage, batch_size)
+    return index, info[KEYS["goal_row"]], info[KEYS["goal"]], info[KEYS["relabel"]]
 
 
-def make_buffer(sampler, capacity, storage=None, batch_size=64, transform=True):
+def make_buffer(sampler, capacity, storage=None, batch_size=64):
+    """A plain TorchRL buffer over ``sampler``: its samples hold the sampler's info entries (not applied)."""
     storage = storage if storage is not None else LazyTensorStorage(capacity)
-    kwargs = {"transform": HindsightRelabel(sampler, GoalReward(0.02))} if transform else {}
-    return TensorDictReplayBuffer(storage=storage, sampler=sampler, batch_size=batch_size, **kwargs)
+    return TensorDictReplayBuffer(storage=storage, sampler=sampler, batch_size=batch_size)
 
 
 def check_support(strategy, seen, rows, steps):
@@ -233,8 +239,7 @@ def test_interleaved_lazy_memmap_storage(tmp_path):
 def test_sample_through_buffer_writes_goals_of_the_same_trajectory():
     """End to end: the goals written into ``rb.sample()`` decode to stored steps of the sampled row's trajectory."""
     torch.manual_seed(2)
-    sampler = HindsightSampler(strategy="future", k=4)
-    rb = make_buffer(sampler, CAPACITY, batch_size=128)
+    rb = HindsightReplayBuffer(LazyTensorStorage(CAPACITY), GoalReward(0.02), k=4, batch_size=128, check_data=False)
     col_a = FakeCollector([7, 11, 60], frames=6, first_id=0)
     col_b = FakeCollector([9, 4], frames=5, first_id=1000)
     history = []
@@ -347,7 +352,7 @@ def test_ratio_zero_never_one_always():
         assert bool((relabel == expect).all())
         if not expect:
             assert torch.equal(goal_rows, index)
-        batch = rb.sample(500)
+        batch = HindsightRelabel(GoalReward(0.02), check_data=False)(rb.sample(500))  # on its own, on the sample
         assert bool((batch["relabelled"] == expect).all())
         if not expect:
             assert bool((batch["desired_goal"] == -100).all()) and bool((batch["next", "reward"] == -1).all())
@@ -427,9 +432,8 @@ def assert_same_samples(rb1, rb2, n=5):
 @pytest.mark.parametrize("storage", ["tensor", "memmap"])
 def test_state_dict_round_trip(storage, tmp_path):
     def new():
-        sampler = HindsightSampler(strategy="future")
         st = LazyTensorStorage(CAPACITY) if storage == "tensor" else LazyMemmapStorage(CAPACITY)
-        return make_buffer(sampler, CAPACITY, storage=st)
+        return HindsightReplayBuffer(st, GoalReward(0.02), strategy="future", batch_size=64, check_data=False)
 
     rb1 = new()
     fill_for_state(rb1)
@@ -441,8 +445,10 @@ def test_state_dict_round_trip(storage, tmp_path):
 
 def test_dumps_loads_round_trip(tmp_path):
     def new(sub):
-        sampler = HindsightSampler(strategy="episode", relabel_ratio=0.5)
-        return make_buffer(sampler, CAPACITY, storage=LazyMemmapStorage(CAPACITY, scratch_dir=tmp_path / sub))
+        storage = LazyMemmapStorage(CAPACITY, scratch_dir=tmp_path / sub)
+        return HindsightReplayBuffer(
+            storage, GoalReward(0.02), strategy="episode", relabel_ratio=0.5, batch_size=64, check_data=False
+        )
 
     rb1 = new("a")
     fill_for_state(rb1)
@@ -480,13 +486,8 @@ def test_add_one_transition_at_a_time():
 
 def test_prefetch_threads_keep_their_own_goals():
     torch.manual_seed(9)
-    sampler = HindsightSampler(strategy="future", relabel_ratio=1.0)
-    rb = TensorDictReplayBuffer(
-        storage=LazyTensorStorage(200),
-        sampler=sampler,
-        transform=HindsightRelabel(sampler, GoalReward(0.02)),
-        batch_size=64,
-        prefetch=3,
+    rb = HindsightReplayBuffer(
+        LazyTensorStorage(200), GoalReward(0.02), relabel_ratio=1.0, batch_size=64, prefetch=3, check_data=False
     )
     rb.extend(transitions([(t // 10, t % 10, t % 10 == 9) for t in range(200)]))
     for _ in range(20):
@@ -532,16 +533,26 @@ def test_strategy_enum_and_strings():
     assert sampler.strategy is HindsightStrategy.EPISODE
 
 
-def test_take_relabelling_is_a_named_record():
+def test_the_goals_travel_in_the_sample_info():
     torch.manual_seed(11)
     sampler, rb = single_episode_buffer("final", relabel_ratio=0.5)
-    index, _ = sampler.sample(rb.storage, 32)
-    relabelling = sampler.take_relabelling(32)
-    assert isinstance(relabelling, Relabelling)
-    assert relabelling.index is index and relabelling.goals.shape == (32, 2) and relabelling.relabel.dtype == torch.bool
-    assert torch.equal(relabelling.goal_rows[~relabelling.relabel], index[~relabelling.relabel])
-    with pytest.raises(RuntimeError, match="found no hindsight goals"):
-        sampler.take_relabelling(32)  # taken once
+    index, info = sampler.sample(rb.storage, 32)
+    assert set(info) == {KEYS["goal"], KEYS["goal_row"], KEYS["relabel"]}  # no rewards without a reward_fn
+    goals, goal_rows, relabel = info[KEYS["goal"]], info[KEYS["goal_row"]], info[KEYS["relabel"]]
+    assert goals.shape == (32, 2) and relabel.dtype == torch.bool
+    assert torch.equal(goal_rows[~relabel], index[~relabel])
+    # a plain TorchRL buffer writes them into the sample, under ("hindsight", ...)
+    sample = rb.sample(32)
+    assert sample["hindsight", "goal"].shape == (32, 2) and sample["hindsight", "relabel"].shape == (32,)
+    # with a reward_fn the sampler adds the rows' hindsight rewards and successes
+    with_reward = HindsightSampler(strategy="final", relabel_ratio=0.5, reward_fn=GoalReward(0.02))
+    rb2 = make_buffer(with_reward, 64)
+    rb2.extend(rb.storage[torch.arange(len(rb))])
+    index, info = with_reward.sample(rb2.storage, 32)
+    achieved = rb2.storage[torch.arange(len(rb2))]["next", "achieved_goal"]
+    want = GoalReward(0.02)(achieved[index], info[KEYS["goal"]])
+    assert torch.equal(info[KEYS["reward"]], want)
+    assert torch.equal(info[KEYS["success"]].reshape(want.shape), want == 0)
 
 
 def test_missing_achieved_goal_key():
@@ -614,7 +625,6 @@ def _time_per_sample(n_stored: int) -> float:
     for start in range(0, n_stored, chunk):
         rb.extend(block(start // episode, chunk))
     sampler.sample(storage, 256)  # processes the pre-fill
-    sampler.take_relabelling(256)
     new = [block(n_stored // episode + 2 * i, 100) for i in range(60)]
     best = float("inf")
     for rep in range(3):
@@ -623,12 +633,33 @@ def _time_per_sample(n_stored: int) -> float:
             rb.extend(new[rep * 20 + i])
             for _ in range(10):
                 sampler.sample(storage, 256)
-                sampler.take_relabelling(256)
         best = min(best, (time.perf_counter() - t0) / 200)
     return best
 
 
-def test_sampling_cost_does_not_grow_with_buffer_size():
+@contextlib.contextmanager
+def one_torch_thread():
+    """torch on one thread inside, the thread count restored after (so later tests run as configured)."""
+    threads = torch.get_num_threads()
     torch.set_num_threads(1)
-    small, large = _time_per_sample(10_000), _time_per_sample(1_000_000)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
+
+
+def test_sampling_cost_does_not_grow_with_buffer_size():
+    with one_torch_thread():
+        small, large = _time_per_sample(10_000), _time_per_sample(1_000_000)
     assert large < 3 * small, f"{large * 1e6:.0f} us per sample with 1M rows vs {small * 1e6:.0f} us with 10k"
+
+
+def test_one_torch_thread_restores_the_thread_count():
+    """The wall-clock test runs on one thread; the tests after it must run with the count they were configured with."""
+    threads = torch.get_num_threads()
+    with one_torch_thread():
+        assert torch.get_num_threads() == 1
+    assert torch.get_num_threads() == threads
+    with pytest.raises(RuntimeError), one_torch_thread():
+        raise RuntimeError  # restored on failure too
+    assert torch.get_num_threads() == threads

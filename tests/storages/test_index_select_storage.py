@@ -6,9 +6,8 @@ from tensordict import NonTensorData, TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
 from dcg import GoalReward
-from dcg.samplers import HindsightSampler
+from dcg.buffers import HindsightReplayBuffer
 from dcg.storages import IndexSelectStorage
-from dcg.transforms import HindsightRelabel
 
 
 def data(n, seed=0):
@@ -88,13 +87,13 @@ def test_in_a_hindsight_buffer_with_a_round_trip(tmp_path):
     torch.manual_seed(0)
 
     def buffer():
-        sampler = HindsightSampler(strategy="future", k=4)
-        return TensorDictReplayBuffer(
-            storage=IndexSelectStorage(100),
-            sampler=sampler,
-            transform=HindsightRelabel(
-                sampler, GoalReward(0.1), goal_keys=["desired_goal"], check_data=False
-            ),  # random rewards
+        return HindsightReplayBuffer(
+            IndexSelectStorage(100),
+            GoalReward(0.1),
+            strategy="future",
+            k=4,
+            goal_keys=["desired_goal"],
+            check_data=False,  # random rewards
             batch_size=32,
         )
 

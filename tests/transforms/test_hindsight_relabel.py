@@ -11,9 +11,10 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.collectors import Collector
-from torchrl.data import LazyMemmapStorage, LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
+from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import CatTensors, Compose, StepCounter, TransformedEnv
 
+from dcg.buffers import HindsightReplayBuffer
 from dcg.envs import CrossGrid
 from dcg.reward import GoalReward
 from dcg.samplers import HindsightSampler
@@ -50,15 +51,17 @@ def episodes(n_traj: int, T: int, *, goal_dim: int = 2, truncate_last: bool = Tr
     )
 
 
-def buffer(sampler=None, *, transform=None, capacity=1000, batch_size=512, **relabel_kwargs):
-    sampler = sampler if sampler is not None else HindsightSampler(strategy="future", relabel_ratio=0.5)
-    relabel_kwargs.setdefault("check_data", False)  # the stored rewards are sentinels (7) that no reward gives
-    if transform is None:
-        transform = HindsightRelabel(sampler, REWARD, **relabel_kwargs)
-    rb = TensorDictReplayBuffer(
-        storage=LazyTensorStorage(capacity), sampler=sampler, transform=transform, batch_size=batch_size
+def buffer(strategy="future", relabel_ratio=0.5, *, capacity=1000, batch_size=512, reward=REWARD, **kwargs):
+    kwargs.setdefault("check_data", False)  # the stored rewards are sentinels (7) that no reward gives
+    rb = HindsightReplayBuffer(
+        LazyTensorStorage(capacity),
+        reward,
+        strategy=strategy,
+        relabel_ratio=relabel_ratio,
+        batch_size=batch_size,
+        **kwargs,
     )
-    return sampler, rb
+    return rb.hindsight_sampler, rb
 
 
 # -- what a relabelled sample holds -------------------------------------------------------------------------------
@@ -105,9 +108,8 @@ class CountingReward(GoalReward):
 
 def test_rewards_computed_once_per_block_of_batches_and_right_for_each():
     torch.manual_seed(1)
-    sampler = HindsightSampler(strategy="future", relabel_ratio=0.5, batches_ahead=4)
     reward = CountingReward(0.02)
-    _, rb = buffer(sampler, transform=HindsightRelabel(sampler, reward, check_data=False), batch_size=64)
+    _, rb = buffer(batches_ahead=4, batch_size=64, reward=reward)
     rb.extend(episodes(10, 8))
     for _ in range(6):  # batches 0-3 from the first block, 4-5 from the second
         batch = rb.sample()
@@ -126,13 +128,8 @@ def test_rewards_computed_once_per_block_of_batches_and_right_for_each():
 def test_stored_data_never_modified(storage, tmp_path):
     """The relabelling updates the sample's tensors in place: they must be copies, never views of the storage."""
     torch.manual_seed(6)
-    sampler = HindsightSampler(strategy="future", relabel_ratio=0.8)
     st = LazyTensorStorage(100) if storage == "tensor" else LazyMemmapStorage(100, scratch_dir=tmp_path)
-    rb = TensorDictReplayBuffer(
-        storage=st,
-        sampler=sampler,
-        transform=HindsightRelabel(sampler, REWARD, terminate_on_success=True, check_data=False),
-    )
+    rb = HindsightReplayBuffer(st, REWARD, relabel_ratio=0.8, terminate_on_success=True, check_data=False)
     rb.extend(episodes(10, 8))
     before = rb.storage._storage[: len(rb)].clone()
     for batch_size in (8, 64, 256):
@@ -162,8 +159,7 @@ def test_callable_reward_without_success_method():
     def reward_fn(achieved, desired):
         return -(achieved - desired).norm(dim=-1, keepdim=True)
 
-    _, rb = buffer(HindsightSampler(strategy="future", relabel_ratio=1.0), capacity=100)
-    rb._transform[0].reward_fn = reward_fn  # swap in the plain callable
+    _, rb = buffer(relabel_ratio=1.0, capacity=100, reward=reward_fn)
     rb.extend(episodes(3, 8))
     batch = rb.sample()
     want = reward_fn(batch["next", "achieved_goal"], batch["desired_goal"])
@@ -174,15 +170,13 @@ def test_callable_reward_without_success_method():
 
 def test_cat_tensors_after_sees_the_new_goal():
     torch.manual_seed(3)
-    sampler = HindsightSampler(strategy="episode", relabel_ratio=0.8)
-    transform = Compose(
-        HindsightRelabel(sampler, REWARD, check_data=False),
+    transform = [
         CatTensors(["observation", "desired_goal"], "policy_input", del_keys=False, sort=False),
         CatTensors(
             [("next", "observation"), ("next", "desired_goal")], ("next", "policy_input"), del_keys=False, sort=False
         ),
-    )
-    _, rb = buffer(sampler, transform=transform)
+    ]
+    _, rb = buffer("episode", 0.8, transform=transform)
     rb.extend(episodes(10, 8))
     batch = rb.sample()
     rel = batch["relabelled"].squeeze(-1)
@@ -194,8 +188,8 @@ def test_cat_tensors_after_sees_the_new_goal():
 
 def test_goal_keys_subset_and_custom_keys():
     torch.manual_seed(4)
-    sampler = HindsightSampler(strategy="final", relabel_ratio=1.0)
-    _, rb = buffer(sampler, goal_keys=["desired_goal"], relabelled_key="her")
+    _, rb = buffer("final", 1.0, goal_keys=["desired_goal"])
+    rb.relabelling.relabelled_key = "her"
     rb.extend(episodes(3, 5))
     batch = rb.sample()
     assert bool(batch["her"].all()) and "relabelled" not in batch.keys()
@@ -203,8 +197,7 @@ def test_goal_keys_subset_and_custom_keys():
     assert bool((batch["next", "desired_goal"] == FAR).all())  # not in goal_keys: untouched
 
     # a goal entry that is absent is skipped
-    sampler = HindsightSampler(strategy="final", relabel_ratio=1.0)
-    _, rb = buffer(sampler, capacity=100)
+    _, rb = buffer("final", 1.0, capacity=100)
     data = episodes(3, 5)
     del data["next", "desired_goal"]
     rb.extend(data)
@@ -220,8 +213,7 @@ def test_collector_crossgrid_wraparound(strategy):
     env = TransformedEnv(CrossGrid(batch_size=4, horizon=20, seed=0), StepCounter())
     collector = Collector(env, policy=None, frames_per_batch=40, total_frames=40 * 14)
     capacity = 150  # 40 rows a batch: the ring wraps mid-batch and mid-trajectory
-    sampler = HindsightSampler(strategy=strategy, relabel_ratio=0.8)
-    _, rb = buffer(sampler, capacity=capacity, batch_size=256)
+    _, rb = buffer(strategy, 0.8, capacity=capacity, batch_size=256)
     n_checked = 0
     try:
         for i, data in enumerate(collector):
@@ -259,43 +251,49 @@ def test_collector_crossgrid_wraparound(strategy):
 # -- bad use ------------------------------------------------------------------------------------------------------
 
 
-def test_not_a_hindsight_sampler():
-    with pytest.raises(TypeError, match="sampler must be a dcg HindsightSampler, got RandomSampler"):
-        HindsightRelabel(RandomSampler(), REWARD)
+def test_the_sampler_is_not_an_argument_any_more():
+    with pytest.raises(TypeError, match="takes the reward, not the sampler.*HindsightReplayBuffer"):
+        HindsightRelabel(HindsightSampler())
 
 
 def test_bad_reward_and_goal_keys():
     with pytest.raises(TypeError, match="reward_fn must be a GoalReward or a callable"):
-        HindsightRelabel(HindsightSampler(), 0.02)
+        HindsightRelabel(0.02)
     with pytest.raises(ValueError, match="goal_keys must name at least one entry"):
-        HindsightRelabel(HindsightSampler(), REWARD, goal_keys=[])
+        HindsightRelabel(REWARD, goal_keys=[])
 
 
-def test_without_the_sampler_sample():
-    sampler = HindsightSampler()
-    transform = HindsightRelabel(sampler, REWARD, check_data=False)
-    with pytest.raises(RuntimeError, match="found no hindsight goals"):
-        transform(episodes(2, 4))
-    # in a buffer whose sampler is not its HindsightSampler
-    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100), sampler=RandomSampler(), transform=transform)
+def test_on_its_own_it_relabels_a_plain_buffers_sample():
+    """A plain TorchRL buffer with a HindsightSampler writes the goals into the sample; the relabel applies them."""
+    torch.manual_seed(7)
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100), sampler=HindsightSampler(relabel_ratio=1.0))
+    rb.extend(episodes(3, 8))
+    sample = rb.sample(64)
+    goals = sample["hindsight", "goal"].clone()
+    batch = HindsightRelabel(REWARD, check_data=False)(sample)
+    assert torch.equal(batch["desired_goal"], goals) and bool(batch["relabelled"].all())
+    assert "hindsight" not in batch.keys()  # the info entries are consumed
+    assert torch.equal(batch["next", "reward"], REWARD(batch["next", "achieved_goal"], goals))
+
+
+def test_as_a_transform_of_a_plain_buffer_it_says_the_order_is_wrong():
+    """TorchRL writes the sampler's info after the buffer's transforms: the relabel there finds no goals."""
+    rb = TensorDictReplayBuffer(
+        storage=LazyTensorStorage(100), sampler=HindsightSampler(), transform=HindsightRelabel(REWARD)
+    )
     rb.extend(episodes(2, 4))
-    with pytest.raises(RuntimeError, match="found no hindsight goals"):
+    with pytest.raises(RuntimeError, match=r"found no hindsight goals.*order is wrong.*HindsightReplayBuffer"):
         rb.sample(8)
-    # the goals of one sample are used once
-    _, rb = buffer(sampler)
-    rb.extend(episodes(2, 4))
-    sampler.sample(rb.storage, 8)
-    transform(rb.storage[torch.arange(8)])
-    with pytest.raises(RuntimeError, match="found no hindsight goals"):
-        transform(rb.storage[torch.arange(8)])
+    with pytest.raises(RuntimeError, match="found no hindsight goals"):  # a sample without the info
+        HindsightRelabel(REWARD)(episodes(2, 4))
 
 
-def test_not_the_first_transform_batch_mismatch():
+def test_a_batch_changed_before_the_relabel():
     sampler, rb = buffer()
     rb.extend(episodes(2, 4))
-    sampler.sample(rb.storage, 8)
-    with pytest.raises(RuntimeError, match="must be the buffer's first transform"):
-        HindsightRelabel(sampler, REWARD)(rb.storage[torch.arange(5)])
+    _, info = sampler.sample(rb.storage, 8)
+    with pytest.raises(RuntimeError, match="changed the batch. Relabel first"):
+        HindsightRelabel(REWARD).relabel(rb.storage[torch.arange(5)], info)
 
 
 def test_goal_shape_mismatch():
@@ -324,8 +322,9 @@ def test_missing_goal_entries_and_reward():
 def test_batched_sample_rejected():
     sampler, rb = buffer()
     rb.extend(episodes(2, 4))
+    _, info = sampler.sample(rb.storage, 8)
     with pytest.raises(ValueError, match=r"expects a \[batch\] sample"):
-        HindsightRelabel(sampler, REWARD)(episodes(2, 4).reshape(2, 4))
+        HindsightRelabel(REWARD).relabel(episodes(2, 4).reshape(2, 4), info)
 
 
 # -- checks of the stored data at the first sample ------------------------------------------------------------------
@@ -345,13 +344,7 @@ def _grid_collection(env_transform=None, frames: int = 2 * 40):
 
 
 def _relabel_buffer(reward_fn, **kwargs):
-    sampler = HindsightSampler(strategy="future", k=4)
-    return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(1000),
-        sampler=sampler,
-        transform=HindsightRelabel(sampler, reward_fn, **kwargs),
-        batch_size=64,
-    )
+    return HindsightReplayBuffer(LazyTensorStorage(1000), reward_fn, strategy="future", k=4, batch_size=64, **kwargs)
 
 
 def test_a_goal_derived_entry_stored_with_the_data_is_caught_at_the_first_sample():
