@@ -65,6 +65,7 @@ from dcg.proposers import (
     FixedGoalProposer,
     GoalGANProposer,
     GoalProposer,
+    ObserveRecord,
     TargetGoalProposer,
 )
 from dcg.run_folder import RunFolder
@@ -271,19 +272,19 @@ def save_checkpoint(
     run.save_checkpoint(state | counters, files={"goals.pt": goal_history})
 
 
-def pretrain_proposer(cfg: dict, task: Task, proposer: GoalProposer, actor: ProbabilisticActor) -> None:
+def pretrain_proposer(cfg: dict, task: Task, proposer: GoalProposer, actor: ProbabilisticActor) -> ObserveRecord:
     """GoalGAN's methods: the GAN (and discriminator) first learn from the states that the initial policy reaches
     from the start (Algorithm 2, line 1): random actions (``pretrain_policy=random``), or the initial ``actor``
     towards uniform box goals (``policy``, GoalGAN's reference code)."""
     if cfg["method"] not in ("goalgan", "directed_goalgan") or cfg["pretrain_rollouts"] <= 0:
-        return
+        return ObserveRecord()
     with torch.no_grad():
         if cfg["pretrain_policy"] == "policy":
             states = visited_states(cfg, task, actor, cfg["pretrain_rollouts"], cfg["pretrain_steps"])
         else:
             random_env = task.make_base(cfg["pretrain_rollouts"], cfg["seed"])
             states = random_env.rollout(cfg["pretrain_steps"])["next", "achieved_goal"].reshape(-1, task.goal_dim)
-    proposer.pretrain(states.cpu(), iterations=cfg["gan"]["pretrain_iterations"])  # proposers: on the CPU
+    return proposer.pretrain(states.cpu(), iterations=cfg["gan"]["pretrain_iterations"])  # proposers: on the CPU
 
 
 def visited_states(cfg: dict, task: Task, actor: ProbabilisticActor, n: int, steps: int) -> torch.Tensor:
@@ -369,10 +370,16 @@ def policy_scale(actor: ProbabilisticActor, task: Task) -> torch.Tensor:
         return actor.module[0](probe)["scale"][0].cpu().clone()
 
 
-def curriculum_metrics(iteration_data: TensorDictBase, proposer: GoalProposer, labels: torch.Tensor) -> dict:
-    """The metrics of an iteration's episodes and of what the proposer learnt from them (empty for uniform goals)."""
+def curriculum_metrics(
+    iteration_data: TensorDictBase, proposer: GoalProposer, labels: torch.Tensor, learned: dict[str, dict | None]
+) -> dict:
+    """The metrics of an iteration's episodes and of what the proposer learnt from them (empty for uniform goals).
+
+    ``labels``: the goal labels of the latest :class:`~dcg.proposers.ObserveRecord` that had some; ``learned``: the
+    latest GAN (``"gan"``) and discriminator (``"fit"``) statistics the proposer reported (pretraining included).
+    """
     counts = labels.bincount(minlength=3).float() / max(len(labels), 1)
-    gan_stats = getattr(proposer, "last_gan_stats", None) or {}
+    gan_stats = learned["gan"] or {}
     return {
         "train_success": iteration_data["next", "success"].any(-2).float().mean().item(),
         "too_hard": counts[TOO_HARD].item() if len(labels) else "",
@@ -381,7 +388,7 @@ def curriculum_metrics(iteration_data: TensorDictBase, proposer: GoalProposer, l
         "goal_buffer": len(proposer.buffer) if hasattr(proposer, "buffer") else "",
         "gan_loss_d": gan_stats.get("discriminator_loss", ""),
         "gan_loss_g": gan_stats.get("generator_loss", ""),
-        "disc_accuracy": (getattr(proposer, "last_fit", None) or {}).get("accuracy", ""),
+        "disc_accuracy": (learned["fit"] or {}).get("accuracy", ""),
     }
 
 
@@ -405,13 +412,18 @@ def main(argv: list[str]) -> dict:
 
     # -- state: fresh, or restored from the checkpoint -----------------------------------------------------------
     env_steps, wall, goal_history, traj_offset, next_traj_id = 0, 0.0, [], 0, 0
+    learned: dict[str, dict | None] = {"gan": None, "fit": None}  # the latest statistics the proposer reported
+    labels, goals, rates = torch.empty(0, dtype=torch.long), None, None  # of the latest labelled goals
     if run.resumed:
         run.restore(**checkpointed(agent, proposer))  # and torch's random state
         env_steps, wall = run.state["env_steps"], run.state["wall"]
         traj_offset = run.state["next_traj_id"]  # a new collector counts trajectory ids from 0 again
         goal_history = [g for g in run.load("goals.pt") if g["iteration"] <= run.done]
+        if goal_history:
+            labels, goals, rates = (goal_history[-1][k] for k in ("labels", "goals", "rates"))
     else:
-        pretrain_proposer(cfg, task, proposer, agent.actor)
+        pretrained = pretrain_proposer(cfg, task, proposer, agent.actor)
+        learned.update(gan=pretrained.gan, fit=pretrained.fit)
 
     # -- training loop: `trials` collector batches per iteration, then the curriculum learns ----------------------
     collector = make_collector(cfg, task, env, agent.actor, iterations=cfg["iterations"] - run.done)
@@ -440,9 +452,11 @@ def main(argv: list[str]) -> dict:
 
         iteration_data = torch.cat(batches)
         batches = []
-        proposer.observe(iteration_data.cpu())  # the proposers work on the CPU (a no-op there)
+        observed = proposer.observe(iteration_data.cpu())  # the proposers work on the CPU (a no-op there)
         iteration += 1
-        labels = getattr(proposer, "last_labels", torch.empty(0, dtype=torch.long))  # uniform goals have none
+        learned.update({k: v for k, v in (("gan", observed.gan), ("fit", observed.fit)) if v is not None})
+        if observed.labels is not None:  # uniform goals have none; an iteration that labelled nothing keeps the last
+            labels, goals, rates = observed.labels, observed.goals, observed.rates
         if len(labels) and cfg["on_policy_states"] > 0:  # the reference's add_on_policy
             episodes = math.ceil(cfg["on_policy_states"] / task.horizon)
             proposer.add_visited(visited_states(cfg, task, agent.actor, episodes, task.horizon))
@@ -450,9 +464,9 @@ def main(argv: list[str]) -> dict:
             goal_history.append(
                 {
                     "iteration": iteration,
-                    "goals": proposer.last_goals,
+                    "goals": goals,
                     "labels": labels,
-                    "rates": proposer.last_rates,
+                    "rates": rates,
                     "policy_scale": policy_scale(agent.actor, task),
                 }
             )
@@ -467,7 +481,7 @@ def main(argv: list[str]) -> dict:
                 "env_steps": env_steps,
                 "wall_s": round(wall, 2),
                 **coverages,
-                **curriculum_metrics(iteration_data, proposer, labels),
+                **curriculum_metrics(iteration_data, proposer, labels, learned),
                 **losses,
                 **{f"time_{k}": round(v, 3) for k, v in times.items()},
             }

@@ -93,6 +93,7 @@ from dcg.proposers import (
     GoalProposer,
     MEGAProposer,
     NearestAchievedGoalProposer,
+    ObserveRecord,
     OMEGAProposer,
     TargetGoalProposer,
     VDSProposer,
@@ -474,21 +475,21 @@ def store(
     agent: Agent,
     proposer: GoalProposer,
     buffer: HindsightReplayBuffer,
-) -> int:
+) -> tuple[int, ObserveRecord]:
     """Files a cycle's episodes: trajectory ids, initial goals, proposer, normalisers, replay buffer.
 
     A new collector counts trajectory ids from 0 again: ``traj_offset`` keeps them unique across resumes. Returns
-    the next free trajectory id.
+    the next free trajectory id and what the proposer's ``observe`` did.
     """
     data["collector", "traj_ids"] += traj_offset
     next_traj_id = int(data["collector", "traj_ids"].max()) + 1
     goals = data["desired_goal"]
     initial_goals.append(goals[..., 0, :].reshape(-1, goals.shape[-1]).cpu().clone())
-    proposer.observe(data if data.device is None or data.device.type == "cpu" else data.cpu())  # proposers: CPU
+    observed = proposer.observe(data if data.device is None or data.device.type == "cpu" else data.cpu())  # on CPU
     agent.obs_norm.update(data["observation"])
     agent.goal_norm.update(torch.cat([data["desired_goal"], data["next", "achieved_goal"]]))
     buffer.extend(data.reshape(-1))
-    return next_traj_id
+    return next_traj_id, observed
 
 
 def update(agent: Agent, batch: TensorDictBase) -> TensorDictBase:
@@ -520,14 +521,14 @@ def evaluate(eval_env: TransformedEnv, actor: HERActor, task: Task) -> dict[str,
 
 
 def train_metrics(
-    data: TensorDictBase, losses: TensorDictBase, batch: TensorDictBase, proposer: GoalProposer
+    data: TensorDictBase, losses: TensorDictBase, batch: TensorDictBase, fit: dict[str, float] | None
 ) -> dict[str, float | str]:
-    """The metrics of a cycle's collection and its last update."""
+    """The metrics of a cycle's collection and its last update; ``fit``: the proposer's latest discriminator fit."""
     return {
         "train_success": data["next", "success"].any(-2).float().mean().item(),
         "loss_actor": losses["loss_actor"].item(),
         "loss_critic": losses["loss_value"].item(),
-        "disc_accuracy": (getattr(proposer, "last_fit", None) or {}).get("accuracy", ""),
+        "disc_accuracy": (fit or {}).get("accuracy", ""),
         "relabelled": batch["relabelled"].float().mean().item(),
     }
 
@@ -568,9 +569,10 @@ def main(argv: list[str]) -> dict:
     run.restore_cuda_rng(cfg["device"])  # the exploration noise on a GPU
     bar = tqdm(total=cfg["cycles"], initial=run.done, disable=not cfg["progress"], desc=run.path.name)
     t0 = time.perf_counter() - wall
-    metrics = {}
+    metrics, fit = {}, None  # fit: the latest discriminator fit the proposer reported
     for cycle, data in enumerate(collector, start=run.done + 1):
-        next_traj_id = store(data, traj_offset, initial_goals, agent, proposer, buffer)
+        next_traj_id, observed = store(data, traj_offset, initial_goals, agent, proposer, buffer)
+        fit = observed.fit if observed.fit is not None else fit
         env_steps += data.numel()
         losses, batch = train(agent, buffer, cfg["updates"])
         n_updates += cfg["updates"]
@@ -582,7 +584,7 @@ def main(argv: list[str]) -> dict:
                 "updates": n_updates,
                 "wall_s": round(wall, 2),
                 **evaluate(eval_env, agent.actor, task),
-                **train_metrics(data, losses, batch, proposer),
+                **train_metrics(data, losses, batch, fit),
             }
             run.log(metrics, step=env_steps)
             bar.set_postfix({k[9:]: f"{v:.2f}" for k, v in metrics.items() if k.startswith("coverage_")})

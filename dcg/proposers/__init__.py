@@ -30,7 +30,7 @@ from dcg.proposers.goalgan import (
 from dcg.proposers.mega import MEGAProposer, mega_choice
 from dcg.proposers.nearest import NearestAchievedGoalProposer
 from dcg.proposers.omega import OMEGAProposer, omega_alpha
-from dcg.proposers.proposer import GoalProposer
+from dcg.proposers.proposer import GoalProposer, ObserveRecord
 from dcg.proposers.ring_buffer import RingBuffer
 from dcg.proposers.sliced_wasserstein import sliced_wasserstein
 from dcg.proposers.target_rating import TargetRating, TargetRatingMixin, select_by_rating
@@ -54,6 +54,7 @@ __all__ = [
     "GoalBuffer",
     "GoalGANProposer",
     "GoalProposer",
+    "ObserveRecord",
     "MEGAProposer",
     "NearestAchievedGoalProposer",
     "OMEGAProposer",

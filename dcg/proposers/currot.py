@@ -38,7 +38,7 @@ from tensordict.utils import NestedKey, unravel_key
 from dcg.modules.nadaraya_watson import NadarayaWatson
 from dcg.proposers.checks import Bound, check_count, check_fraction, check_goals, goal_box
 from dcg.proposers.currot_buffer import SuccessBuffer
-from dcg.proposers.proposer import GoalProposer
+from dcg.proposers.proposer import GoalProposer, ObserveRecord
 from dcg.proposers.sliced_wasserstein import sliced_wasserstein
 from dcg.trajectories import finished_episodes
 
@@ -230,7 +230,7 @@ class CURROTProposer(GoalProposer):
         return torch.minimum(torch.maximum(goals, self.low), self.high).float()
 
     # -- observing ------------------------------------------------------------------------------------------------
-    def observe(self, batch: TensorDictBase) -> None:
+    def observe(self, batch: TensorDictBase) -> ObserveRecord:
         """File the batch's finished episodes; update the curriculum every ``episodes_per_update`` of them.
 
         Raises:
@@ -260,6 +260,7 @@ class CURROTProposer(GoalProposer):
             self.pending_contexts, self.pending_returns = pending_contexts, pending_returns
             self._update(contexts, returns)
         self.pending_contexts, self.pending_returns = pending_contexts, pending_returns
+        return ObserveRecord()
 
     def _draw_targets(self, n: int) -> torch.Tensor:
         return self.targets[torch.randint(self.num_targets, (n,), generator=self.generator)]

@@ -18,7 +18,7 @@ from tensordict.utils import NestedKey, unravel_key
 
 from dcg.modules.discriminator import TargetDiscriminator
 from dcg.proposers.checks import achieved_goals, check_fraction, check_goals
-from dcg.proposers.proposer import GoalProposer
+from dcg.proposers.proposer import GoalProposer, ObserveRecord
 from dcg.proposers.target_rating import TargetRating, TargetRatingMixin
 from dcg.trajectories import collector_mask, trajectory_ids
 
@@ -133,7 +133,9 @@ class DirectedHERProposer(TargetRatingMixin, GoalProposer):
         >>> batch = TensorDict(
         ...     {("next", "achieved_goal"): achieved, ("collector", "traj_ids"): traj_ids}, batch_size=[2, 10]
         ... )
-        >>> proposer.observe(batch)  # trains the discriminator, then keeps the best goal of each trajectory
+        >>> record = proposer.observe(batch)  # trains the discriminator, then keeps the best goal of each trajectory
+        >>> sorted(record.fit) == sorted(proposer.last_fit) and record.goals.shape == (2, 2)
+        True
         >>> proposer.last_goal_set.shape
         torch.Size([2, 2])
         >>> proposer.last_goal_set[0].tolist()  # the first trajectory's goal closest to the targets
@@ -187,8 +189,12 @@ class DirectedHERProposer(TargetRatingMixin, GoalProposer):
         return self._ratings.clone()
 
     # -- observing ------------------------------------------------------------------------------------------------
-    def observe(self, batch: TensorDictBase) -> None:
+    def observe(self, batch: TensorDictBase) -> ObserveRecord:
         """Fit the discriminator (if ``train_discriminator``) and replace the goal set by each trajectory's best goal.
+
+        Returns:
+            an :class:`~dcg.proposers.ObserveRecord` with the fit's statistics (``fit``), the new goal set
+            (``goals``) and its ratings (``ratings``); empty for an empty batch.
 
         Args:
             batch (TensorDictBase): a collector's batch, ``[n_envs, T]`` or flat ``[N]``, with ``achieved_goal_key``
@@ -203,7 +209,7 @@ class DirectedHERProposer(TargetRatingMixin, GoalProposer):
         n = goals.shape[0]
         if n == 0:
             logger.debug("%s.observe: empty batch, goal set unchanged.", type(self).__name__)
-            return
+            return ObserveRecord()
         traj_ids = trajectory_ids(
             batch, n, traj_key=self.traj_key, done_key=self.done_key, who=f"{type(self).__name__}.observe"
         )
@@ -211,8 +217,8 @@ class DirectedHERProposer(TargetRatingMixin, GoalProposer):
         if keep is not None:
             goals, traj_ids = goals[keep], traj_ids[keep]
             if goals.shape[0] == 0:
-                return
-        self.rating.fit(goals, generator=self.generator)
+                return ObserveRecord()
+        fit = self.rating.fit(goals, generator=self.generator)
         ratings = self.rating.rate(goals)
         _, rows = best_per_trajectory(ratings, traj_ids)
         self._goal_set = goals[rows].clone()
@@ -224,6 +230,7 @@ class DirectedHERProposer(TargetRatingMixin, GoalProposer):
             rows.shape[0],
             float(self._ratings.mean()),
         )
+        return ObserveRecord(fit=fit, goals=self._goal_set.clone(), ratings=self._ratings.clone())
 
     # -- proposing ------------------------------------------------------------------------------------------------
     def _propose(self, n: int) -> torch.Tensor:

@@ -20,6 +20,7 @@ import torch
 from dcg.modules.discriminator import TargetDiscriminator
 from dcg.proposers.checks import Bound, check_count, check_fraction, check_goals
 from dcg.proposers.goalgan import GoalGANProposer
+from dcg.proposers.proposer import ObserveRecord
 from dcg.proposers.target_rating import TargetRating, TargetRatingMixin
 
 __all__ = ["DirectedGoalGANProposer"]
@@ -139,14 +140,13 @@ class DirectedGoalGANProposer(TargetRatingMixin, GoalGANProposer):
         return self._goal_set_best.clone()
 
     # -- learning -------------------------------------------------------------------------------------------------
-    def _learn(self, goals: torch.Tensor, labels: torch.Tensor) -> None:
+    def _learn(self, goals: torch.Tensor, labels: torch.Tensor) -> dict[str, float] | None:
         super()._learn(goals, labels)
-        self.rating.fit(goals, generator=self.generator)
+        return self.rating.fit(goals, generator=self.generator)
 
-    def _pretrain(self, states: torch.Tensor, iterations: int) -> dict[str, float]:
-        stats = super()._pretrain(states, iterations)
-        self.rating.pretrain(states, generator=self.generator)
-        return stats
+    def _pretrain(self, states: torch.Tensor, iterations: int) -> ObserveRecord:
+        record = super()._pretrain(states, iterations)
+        return ObserveRecord(gan=record.gan, fit=self.rating.pretrain(states, generator=self.generator))
 
     # -- checkpointing --------------------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

@@ -33,7 +33,7 @@ from tensordict.utils import NestedKey, unravel_key
 from dcg.modules.lsgan import LSGAN
 from dcg.proposers.checks import Bound, check_count, check_fraction, check_goals, check_nonnegative, goal_box
 from dcg.proposers.goal_buffer import GoalBuffer
-from dcg.proposers.proposer import GoalProposer
+from dcg.proposers.proposer import GoalProposer, ObserveRecord
 from dcg.trajectories import collector_mask, trajectory_ids
 
 __all__ = [
@@ -455,8 +455,13 @@ class GoalGANProposer(GoalProposer):
         self._pending_success = episode_success[pending]
         return episode_goals[ended], episode_success[ended]
 
-    def observe(self, batch: TensorDictBase) -> None:
+    def observe(self, batch: TensorDictBase) -> ObserveRecord:
         """One GoalGAN iteration's learning: label the goals of ended episodes, train the GAN, store, refresh.
+
+        Returns:
+            an :class:`~dcg.proposers.ObserveRecord` with the labelled ``goals``, their success ``rates`` and
+            ``labels``, the GAN's statistics (``gan``) and, for Directed GoalGAN, the discriminator's (``fit``);
+            empty when nothing was learnt.
 
         Args:
             batch (TensorDictBase): the iteration's episodes, ``[n_envs, T]`` or flat ``[N]``, with
@@ -472,16 +477,16 @@ class GoalGANProposer(GoalProposer):
         episode_goals, episode_success = self._episodes(batch)
         if episode_goals.shape[0] == 0:
             logger.debug("%s.observe: no episode ended, nothing learnt.", type(self).__name__)
-            return
+            return ObserveRecord()
         goals, rates, counts = goal_success_rates(episode_goals, episode_success)
         enough = counts >= self.min_episodes
         goals, rates, counts = goals[enough], rates[enough], counts[enough]
         if goals.shape[0] == 0:
             logger.debug("%s.observe: no goal has %d episodes, nothing learnt.", type(self).__name__, self.min_episodes)
-            return
+            return ObserveRecord()
         labels = label_goals(rates, self.r_min, self.r_max)
         self._last_goals, self._last_rates, self._last_counts, self._last_labels = goals, rates, counts, labels
-        self._learn(goals, labels)
+        fit = self._learn(goals, labels)
         self.refresh()
         logger.debug(
             "%s.observe: %d episodes, %d goals labelled %s; buffer %d.",
@@ -491,9 +496,13 @@ class GoalGANProposer(GoalProposer):
             labels.bincount(minlength=3).tolist(),
             len(self.buffer),
         )
+        return ObserveRecord(
+            fit=fit, gan=self.last_gan_stats, goals=goals.clone(), rates=rates.clone(), labels=labels.clone()
+        )
 
-    def _learn(self, goals: torch.Tensor, labels: torch.Tensor) -> None:
-        """Train the GAN on labelled goals (goal units, CPU) and store the ``store`` goals in the buffer."""
+    def _learn(self, goals: torch.Tensor, labels: torch.Tensor) -> dict[str, float] | None:
+        """Train the GAN on labelled goals (goal units, CPU) and store the ``store`` goals in the buffer; returns the
+        target discriminator's fit statistics where a subclass fits one (``None`` here)."""
         self.last_gan_stats = self.gan.train(
             goals,
             (labels == INTERMEDIATE).float(),
@@ -503,6 +512,7 @@ class GoalGANProposer(GoalProposer):
         )
         stored = labels == (MASTERED if self.store == "mastered" else INTERMEDIATE)
         self.buffer.add(self.normalize(goals[stored]))
+        return None
 
     def add_visited(self, states: torch.Tensor) -> int:
         """Store states the current policy visits in the goal buffer, kept ``min_distance`` apart from it and each
@@ -526,7 +536,7 @@ class GoalGANProposer(GoalProposer):
         return self.buffer.add(self.normalize(states))
 
     # -- pretraining ----------------------------------------------------------------------------------------------
-    def pretrain(self, states: torch.Tensor, *, iterations: int | None = None) -> dict[str, float]:
+    def pretrain(self, states: torch.Tensor, *, iterations: int | None = None) -> ObserveRecord:
         """Pretrain the GAN on states the initial policy reaches, all labelled good; then build a new goal set.
 
         This is ``pretrain_GAN()`` (Algorithm 2, line 1): the published code collects the states of short rollouts
@@ -539,14 +549,15 @@ class GoalGANProposer(GoalProposer):
             iterations (int, optional): GAN minibatches. Default ``gan_iterations``.
 
         Returns:
-            the GAN's training statistics.
+            an :class:`~dcg.proposers.ObserveRecord` with the GAN's training statistics (``gan``) and, for Directed
+            GoalGAN, the discriminator's pretraining statistics (``fit``).
         """
         states = check_goals(states, "states", goal_dim=self.goal_dim).cpu().float()
-        stats = self._pretrain(states, self.gan_iterations if iterations is None else iterations)
+        record = self._pretrain(states, self.gan_iterations if iterations is None else iterations)
         self.refresh()
-        return stats
+        return record
 
-    def _pretrain(self, states: torch.Tensor, iterations: int) -> dict[str, float]:
+    def _pretrain(self, states: torch.Tensor, iterations: int) -> ObserveRecord:
         self.last_gan_stats = self.gan.train(
             states,
             torch.ones(states.shape[0]),
@@ -554,7 +565,7 @@ class GoalGANProposer(GoalProposer):
             batch_size=self.gan_batch_size,
             generator=self.generator,
         )
-        return self.last_gan_stats
+        return ObserveRecord(gan=self.last_gan_stats)
 
     # -- checkpointing --------------------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

@@ -23,7 +23,7 @@ from tensordict.utils import NestedKey, unravel_key
 from dcg.modules.kde import GaussianKDE
 from dcg.proposers.checks import achieved_goals, check_count, check_fraction, check_goals
 from dcg.proposers.cutoff import AdaptiveCutoff
-from dcg.proposers.proposer import GoalProposer
+from dcg.proposers.proposer import GoalProposer, ObserveRecord
 from dcg.proposers.ring_buffer import RingBuffer
 from dcg.trajectories import collector_mask, finished_episodes
 
@@ -197,7 +197,7 @@ class MEGAProposer(GoalProposer):
         return self.targets.shape[0]
 
     # -- observing ------------------------------------------------------------------------------------------------
-    def observe(self, batch: TensorDictBase) -> None:
+    def observe(self, batch: TensorDictBase) -> ObserveRecord:
         """Store the batch's achieved goals, record its finished episodes' success, refit the KDE.
 
         Args:
@@ -211,7 +211,7 @@ class MEGAProposer(GoalProposer):
         who = type(self).__name__
         goals = achieved_goals(batch, self.achieved_goal_key, self.goal_dim, who)
         if goals.shape[0] == 0:
-            return
+            return ObserveRecord()
         keep = collector_mask(batch, goals.shape[0], mask_key=self.mask_key)
         _, success = finished_episodes(
             batch,
@@ -236,6 +236,7 @@ class MEGAProposer(GoalProposer):
             int(success.sum()),
             self.cutoff.value,
         )
+        return ObserveRecord()
 
     def _fit_density(self) -> None:
         self.kde.fit(self.achieved.sample(self.kde_samples, generator=self.generator)["goal"])

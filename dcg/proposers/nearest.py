@@ -10,7 +10,7 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey, unravel_key
 
 from dcg.proposers.checks import achieved_goals, check_count, check_goals
-from dcg.proposers.proposer import GoalProposer
+from dcg.proposers.proposer import GoalProposer, ObserveRecord
 
 __all__ = ["NearestAchievedGoalProposer"]
 
@@ -77,7 +77,7 @@ class NearestAchievedGoalProposer(GoalProposer):
         """The number of target goals."""
         return int(self.targets.shape[0])
 
-    def observe(self, batch: TensorDictBase) -> None:
+    def observe(self, batch: TensorDictBase) -> ObserveRecord:
         """Replace the pool with the batch's achieved goals (subsampled to ``pool_size``).
 
         Args:
@@ -91,11 +91,12 @@ class NearestAchievedGoalProposer(GoalProposer):
         goals = achieved_goals(batch, self.achieved_goal_key, self.goal_dim, type(self).__name__)
         if goals.shape[0] == 0:
             logger.debug("%s.observe: empty batch, pool unchanged.", type(self).__name__)
-            return
+            return ObserveRecord()
         if goals.shape[0] > self.pool_size:
             goals = goals[torch.randperm(goals.shape[0], generator=self.generator)[: self.pool_size]]
         self.pool = goals.clone()
         logger.debug("%s.observe: pool of %d achieved goals.", type(self).__name__, self.pool.shape[0])
+        return ObserveRecord()
 
     def _propose(self, n: int) -> torch.Tensor:
         targets = self.targets[torch.randint(self.num_targets, (n,), generator=self.generator)]

@@ -25,6 +25,7 @@ from tensordict import TensorDictBase
 from dcg.modules.kde import GaussianKDE
 from dcg.proposers.checks import check_count
 from dcg.proposers.mega import MEGAProposer
+from dcg.proposers.proposer import ObserveRecord
 
 __all__ = ["OMEGAProposer", "omega_alpha"]
 
@@ -101,12 +102,13 @@ class OMEGAProposer(MEGAProposer):
         super().__init__(targets, **kwargs)
 
     # -- observing ------------------------------------------------------------------------------------------------
-    def observe(self, batch: TensorDictBase) -> None:
+    def observe(self, batch: TensorDictBase) -> ObserveRecord:
         """MEGA's :meth:`~dcg.proposers.MEGAProposer.observe`, then a new :attr:`alpha`."""
         fitted = self.kde.samples
-        super().observe(batch)
+        record = super().observe(batch)
         if self.kde.ready and self.kde.samples is not fitted:  # the achieved-goal KDE was refitted
             self.alpha = self._estimate_alpha()
+        return record
 
     def _estimate_alpha(self) -> float:
         desired = self._draw_targets(self.desired_samples)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import logging
 from abc import ABC, abstractmethod
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import torch
@@ -26,7 +27,7 @@ from tensordict import NestedKey, TensorDictBase
 
 from dcg.proposers.checks import check_count
 
-__all__ = ["AGENT_FUNCTIONS", "AgentFn", "GoalProposer"]
+__all__ = ["AGENT_FUNCTIONS", "AgentFn", "GoalProposer", "ObserveRecord"]
 
 AgentFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 """An agent function of ``(observation [n, obs_dim], goal [n, goal_dim])``: a ``value_fn`` returns the critic's value
@@ -37,6 +38,45 @@ AGENT_FUNCTIONS = ("value_fn", "policy_fn")
 """The agent functions :meth:`GoalProposer.attach_agent` takes."""
 
 logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ObserveRecord:
+    """What one :meth:`GoalProposer.observe` call did: returned by it, for logs and plots.
+
+    Every field is ``None`` when the call did not do that part (a proposer that does not learn returns
+    ``ObserveRecord()``; a GoalGAN batch in which no episode ended leaves ``gan`` ``None``).
+
+    Attributes:
+        fit (dict or None): the target discriminator's fit statistics (``"loss"``, ``"accuracy"``, ...), Directed
+            HER and Directed GoalGAN.
+        gan (dict or None): the GAN's training statistics (``"discriminator_loss"``, ``"generator_loss"``), GoalGAN.
+        goals (tensor [G, goal_dim] or None): the goals the call labelled (GoalGAN) or kept as the next goal set
+            (Directed HER).
+        rates (tensor [G] or None): the goals' success rates (GoalGAN).
+        labels (tensor [G] or None): the goals' labels, ``0`` too hard, ``1`` intermediate, ``2`` mastered (GoalGAN).
+        ratings (tensor [G] or None): the discriminator's ratings of ``goals`` (Directed HER).
+
+    Examples:
+        >>> from dcg.proposers import ObserveRecord
+        >>> record = ObserveRecord(fit={"accuracy": 0.9})
+        >>> record.fit["accuracy"], record.gan
+        (0.9, None)
+        >>> ObserveRecord().learned
+        False
+    """
+
+    fit: dict[str, float] | None = None
+    gan: dict[str, float] | None = None
+    goals: torch.Tensor | None = None
+    rates: torch.Tensor | None = None
+    labels: torch.Tensor | None = None
+    ratings: torch.Tensor | None = None
+
+    @property
+    def learned(self) -> bool:
+        """Whether the call learned anything (a fit, a GAN training, goals labelled or kept)."""
+        return any(v is not None for v in (self.fit, self.gan, self.goals))
 
 
 def _initial_seed(seed: int | None) -> int:
@@ -237,8 +277,11 @@ class GoalProposer(ABC):
         return fn
 
     # -- learning -----------------------------------------------------------------------------------------------
-    def observe(self, batch: TensorDictBase) -> None:
-        """Learn from collected data; the default does nothing.
+    def observe(self, batch: TensorDictBase) -> ObserveRecord:
+        """Learn from collected data; the default does nothing (and returns an empty :class:`ObserveRecord`).
+
+        Returns:
+            an :class:`ObserveRecord` of what the call did (fit statistics, goals, labels, ...).
 
         Contract: ``batch`` is a collector's output (shape ``[n_envs, T]`` or flattened ``[N]``) with at least
         ``desired_goal`` (the behavioural goal), ``("next", "achieved_goal")``, ``("next", "success")``,
@@ -246,7 +289,7 @@ class GoalProposer(ABC):
         ``batch`` in place, and must accept batches from several calls of :meth:`propose` (goals of episodes that
         started before the latest call).
         """
-        return None
+        return ObserveRecord()
 
     # -- checkpointing ------------------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

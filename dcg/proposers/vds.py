@@ -25,7 +25,7 @@ from torch import nn
 
 from dcg.modules.value_ensemble import ValueEnsemble
 from dcg.proposers.checks import check_count
-from dcg.proposers.proposer import GoalProposer
+from dcg.proposers.proposer import GoalProposer, ObserveRecord
 from dcg.proposers.ring_buffer import RingBuffer
 from dcg.trajectories import collector_mask
 
@@ -233,7 +233,7 @@ class VDSProposer(GoalProposer):
         keep = collector_mask(batch, n, mask_key=self.mask_key)
         return out if keep is None else {name: value[keep] for name, value in out.items()}
 
-    def observe(self, batch: TensorDictBase) -> None:
+    def observe(self, batch: TensorDictBase) -> ObserveRecord:
         """Store the batch's transitions and train the ensemble (see the class docstring).
 
         Raises:
@@ -243,7 +243,7 @@ class VDSProposer(GoalProposer):
         """
         rows = self._transitions(batch)
         if rows["reward"].shape[0] == 0:
-            return
+            return ObserveRecord()
         self.transitions.extend(rows)
         self.ensemble.update_normalizers(rows["observation"], rows["desired_goal"])
         losses = [self._train_step() for _ in range(self.steps)]
@@ -258,6 +258,7 @@ class VDSProposer(GoalProposer):
             len(losses),
             self.last_loss,
         )
+        return ObserveRecord()
 
     def _train_step(self) -> float:
         size, b = self.ensemble.size, self.batch_size

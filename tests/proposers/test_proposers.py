@@ -8,7 +8,7 @@ import torch
 from tensordict import TensorDict
 
 from dcg.envs import CROSSGRID
-from dcg.proposers import GoalProposer, TargetGoalProposer, UniformGoalProposer, check_count
+from dcg.proposers import GoalProposer, ObserveRecord, TargetGoalProposer, UniformGoalProposer, check_count
 
 TARGETS = torch.tensor([[0.9, 0.0], [0.95, 0.1], [1.0, -0.2], [0.92, 0.24], [0.97, -0.05]])
 
@@ -41,7 +41,7 @@ def test_interface_defaults() -> None:
     assert proposer.propose(4).shape == (4, 3)
     assert proposer.propose(0).shape == (0, 3)
     batch = TensorDict({"desired_goal": torch.zeros(2, 5, 3), ("next", "success"): torch.ones(2, 5, 1)}, [2, 5])
-    assert proposer.observe(batch) is None
+    assert proposer.observe(batch) == ObserveRecord()  # a proposer that does not learn: an empty record
     assert "rng_state" in proposer.state_dict()
 
 
