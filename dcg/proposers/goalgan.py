@@ -218,8 +218,8 @@ class GoalGANProposer(GoalProposer):
         ...     },
         ...     batch_size=[10, 3],
         ... )
-        >>> proposer.observe(batch)
-        >>> proposer.last_labels.bincount(minlength=3).tolist()  # too hard, intermediate, mastered
+        >>> record = proposer.observe(batch)
+        >>> record.labels.bincount(minlength=3).tolist()  # too hard, intermediate, mastered
         [7, 0, 3]
         >>> stored = proposer.buffer.goals  # the mastered goals, normalised, near-duplicates dropped
         >>> 1 <= len(stored) <= 3 and bool((torch.pdist(stored) >= 0.06).all())
