@@ -17,7 +17,7 @@ from tensordict.utils import NestedKey, unravel_key
 from torchrl.envs import Compose, EnvBase, Transform, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from dcg.envs.layout import Layout, get_layout
+from dcg.envs.layout import EVAL_SEED, Layout, get_layout
 from dcg.proposers.checks import check_count, check_goals
 from dcg.proposers.fixed import FixedGoalProposer
 from dcg.proposers.proposer import GoalProposer
@@ -180,7 +180,7 @@ def coverage(
 
 
 def grid_goal_sets(
-    layout: Layout | str, *, n_space: int = 100, n_target: int = 50, seed: int = 0
+    layout: Layout | str, *, n_space: int = 100, n_target: int = 50, seed: int = EVAL_SEED
 ) -> dict[str, torch.Tensor]:
     """The evaluation goals of a grid layout: uniform feasible goals and goals of the target region.
 
@@ -193,7 +193,8 @@ def grid_goal_sets(
     Keyword Args:
         n_space (int): the number of uniform feasible goals. Default ``100``.
         n_target (int): the number of target-region goals. Default ``50``.
-        seed (int): fixes both sets. Default ``0``.
+        seed (int): fixes both sets. Default :data:`dcg.envs.layout.EVAL_SEED` (``1234``), the recipes' and the
+            results' evaluation seed (:meth:`Layout.eval_goals <dcg.envs.layout.Layout.eval_goals>` gives the same).
 
     Returns:
         ``{"space": tensor [n_space, 2], "target": tensor [n_target, 2]}`` (CPU, float32).
@@ -212,16 +213,4 @@ def grid_goal_sets(
     layout = get_layout(layout)
     n_space = check_count(n_space, "n_space")
     n_target = check_count(n_target, "n_target")
-    if isinstance(seed, bool) or not isinstance(seed, int):
-        raise TypeError(f"seed must be an int, got {seed!r}.")
-    space_rng = torch.Generator().manual_seed(_derive(seed, 0))
-    target_rng = torch.Generator().manual_seed(_derive(seed, 1))
-    return {
-        "space": layout.sample_uniform(n_space, generator=space_rng),
-        "target": layout.sample_target(n_target, generator=target_rng),
-    }
-
-
-def _derive(seed: int, stream: int) -> int:
-    # two well-separated seeds from one, so that the two sets are not drawn from overlapping streams
-    return (seed * 2654435761 + stream * 40503 + 0x9E3779B9) % (2**63)
+    return layout.eval_goals(n_space, n_target, seed=seed)

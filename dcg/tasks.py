@@ -35,7 +35,7 @@ import torch
 from torchrl.envs import EnvBase, ParallelEnv
 
 from dcg.envs import LAYOUTS, GoalEnvBatch, get_layout, make_grid_env
-from dcg.envs.layout import Layout
+from dcg.envs.layout import EVAL_SEED, Layout
 from dcg.envs.registry import ensure_registered
 from dcg.evaluation import grid_goal_sets
 from dcg.proposers import EnvGoalProposer, GoalProposer, UniformGoalProposer
@@ -161,7 +161,7 @@ def make_task(
     horizon: int | None = None,
     n_eval_space: int = 100,
     n_eval_target: int = 50,
-    eval_seed: int = 1234,
+    eval_seed: int = EVAL_SEED,
     uniform_env_kwargs: dict | None = None,
     env_kwargs: dict | None = None,
     targets_from_env: bool = False,
@@ -234,7 +234,7 @@ def make_task(
             obs_dim=8,
             goal_dim=2,
             action_dim=2,
-            targets=layout.sample_target(n_targets, generator=torch.Generator().manual_seed(seed)),
+            targets=layout.targets(n_targets, seed=seed),
             eval_goals=grid_goal_sets(layout, n_space=n_eval_space, n_target=n_eval_target, seed=eval_seed),
             low=torch.full((2,), layout.low),
             high=torch.full((2,), layout.high),

@@ -264,6 +264,17 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
                 f"entries into {key!r}, or pass goal_input={key!r} (which builds both) instead of the transform."
             )
 
+    def extend(self, data: TensorDictBase, *args: Any, **kwargs: Any) -> torch.Tensor:
+        """Write single transitions (``[N]`` rows); a ``[n_envs, T]`` collector batch is refused with the fix."""
+        if isinstance(data, TensorDictBase) and data.batch_dims != 1:
+            raise ValueError(
+                f"HindsightReplayBuffer stores single transitions: got a batch of shape {tuple(data.batch_size)}. "
+                "Flatten it: buffer.extend(data.reshape(-1)). With Collector(..., replay_buffer=buffer), which writes "
+                "for you and yields None, pass postproc=proposer.as_postproc(flatten=True): it flattens each batch "
+                "and shows it to the goal proposer, which would otherwise never see the data."
+            )
+        return super().extend(data, *args, **kwargs)
+
     @pin_memory_output
     def _sample(self, batch_size: int) -> tuple[TensorDictBase, dict]:
         data, info = sample_rows(self, batch_size)

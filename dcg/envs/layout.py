@@ -11,7 +11,18 @@ from dataclasses import dataclass, field
 
 import torch
 
-__all__ = ["Layout", "CROSSGRID", "MAZEGRID", "LAYOUTS", "get_layout"]
+__all__ = ["Layout", "CROSSGRID", "EVAL_SEED", "MAZEGRID", "LAYOUTS", "get_layout"]
+
+EVAL_SEED = 1234
+"""The default seed of the evaluation goal sets: :meth:`Layout.eval_goals`, :func:`dcg.evaluation.grid_goal_sets`,
+:func:`dcg.tasks.make_task` and the recipes' configs (``eval_seed``) all use it, so every run is measured on the same
+goals."""
+
+
+def _derive(seed: int, stream: int) -> int:
+    # two well-separated seeds from one, so that the two sets are not drawn from overlapping streams
+    return (seed * 2654435761 + stream * 40503 + 0x9E3779B9) % (2**63)
+
 
 Box = tuple[float, float, float, float]
 
@@ -152,6 +163,36 @@ class Layout:
     ) -> torch.Tensor:
         """``n`` points drawn uniformly from the feasible part of the target region, shape ``[n, 2]``."""
         return self._rejection_sample(n, self.target, generator, device)
+
+    def targets(self, n: int = 100, *, seed: int = 0) -> torch.Tensor:
+        """The training targets of the recipes: ``n`` feasible points of the target region drawn with a generator
+        seeded by ``seed`` (the run's seed), shape ``[n, 2]``; the same as :func:`dcg.tasks.make_task`'s ``targets``.
+
+        Examples:
+            >>> from dcg.envs import CROSSGRID
+            >>> targets = CROSSGRID.targets(100, seed=0)
+            >>> targets.shape, bool((targets[:, 0] >= 0.9).all())
+            (torch.Size([100, 2]), True)
+        """
+        return self.sample_target(n, generator=torch.Generator().manual_seed(seed))
+
+    def eval_goals(self, n_space: int = 100, n_target: int = 50, *, seed: int = EVAL_SEED) -> dict[str, torch.Tensor]:
+        """The evaluation goals: ``{"space": [n_space, 2] uniform feasible, "target": [n_target, 2] of the target
+        region}``, two sets fixed by ``seed`` (default :data:`EVAL_SEED`, what the recipes and the results use);
+        the same as :func:`dcg.evaluation.grid_goal_sets`.
+
+        Examples:
+            >>> from dcg.envs import CROSSGRID
+            >>> goals = CROSSGRID.eval_goals()
+            >>> goals["space"].shape, goals["target"].shape
+            (torch.Size([100, 2]), torch.Size([50, 2]))
+        """
+        if isinstance(seed, bool) or not isinstance(seed, int):
+            raise TypeError(f"seed must be an int, got {seed!r}.")
+        return {
+            "space": self.sample_uniform(n_space, generator=torch.Generator().manual_seed(_derive(seed, 0))),
+            "target": self.sample_target(n_target, generator=torch.Generator().manual_seed(_derive(seed, 1))),
+        }
 
     def _rejection_sample(self, n, box, generator, device) -> torch.Tensor:
         if not isinstance(n, int) or n < 0:

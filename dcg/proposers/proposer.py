@@ -16,6 +16,7 @@ Two optional parts serve the curricula that look at the agent (MEGA, OMEGA, VDS)
 
 from __future__ import annotations
 
+import functools
 import logging
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -150,6 +151,69 @@ class GoalProposer(ABC):
     """
 
     needs_agent: ClassVar[tuple[str, ...]] = ()
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        # Count the batches every observe sees (the never-observed warning of ResetGoal reads the count), and mark
+        # the proposers that learn from data: those whose class defines an observe of its own.
+        super().__init_subclass__(**kwargs)
+        observe = cls.__dict__.get("observe")
+        if observe is None or getattr(observe, "_counts_batches", False):
+            return
+
+        @functools.wraps(observe)
+        def counted(self: GoalProposer, batch: TensorDictBase) -> ObserveRecord:
+            if self.__dict__.get("_observing"):  # a subclass's observe calling its base's: one batch
+                return observe(self, batch)
+            self.__dict__["_observing"] = True
+            try:
+                return observe(self, batch)
+            finally:
+                self.__dict__["_observing"] = False
+                self.__dict__["_observed_batches"] = self.__dict__.get("_observed_batches", 0) + 1
+
+        counted._counts_batches = True  # type: ignore[attr-defined]
+        cls.observe = counted  # type: ignore[method-assign]
+
+    @property
+    def learns_from_data(self) -> bool:
+        """Whether :meth:`observe` learns (the class or a base below :class:`GoalProposer` defines it): such a
+        proposer must be shown every collected batch, or it keeps proposing what it proposed before any data."""
+        return type(self).observe is not GoalProposer.observe
+
+    @property
+    def observed_batches(self) -> int:
+        """How many batches :meth:`observe` has seen."""
+        return self.__dict__.get("_observed_batches", 0)
+
+    def as_postproc(self, *, flatten: bool = False) -> Callable[[TensorDictBase], TensorDictBase]:
+        """A ``postproc`` for TorchRL collectors that shows every collected batch to :meth:`observe`.
+
+        ``Collector(env, policy, ..., postproc=proposer.as_postproc())`` observes each batch before the collector
+        yields it (or writes it into its ``replay_buffer``), so the proposer learns without a line in the loop. The
+        proposer sees the batch on the CPU (a copy when it lives elsewhere); the batch itself is returned unchanged,
+        or flattened to ``[N]`` rows with ``flatten=True``, which a collector's ``replay_buffer=`` of single
+        transitions (a :class:`dcg.buffers.HindsightReplayBuffer`) needs.
+
+        Keyword Args:
+            flatten (bool): return ``batch.reshape(-1)``. Default ``False``.
+
+        Examples:
+            >>> import torch
+            >>> from tensordict import TensorDict
+            >>> from dcg.proposers import NearestAchievedGoalProposer
+            >>> proposer = NearestAchievedGoalProposer(torch.tensor([[1.0, 0.0]]), seed=0)
+            >>> postproc = proposer.as_postproc(flatten=True)
+            >>> batch = TensorDict({("next", "achieved_goal"): torch.rand(2, 5, 2)}, batch_size=[2, 5])
+            >>> postproc(batch).shape, proposer.observed_batches
+            (torch.Size([10]), 1)
+        """
+
+        def postproc(batch: TensorDictBase) -> TensorDictBase:
+            device = batch.device
+            self.observe(batch if device is None or device.type == "cpu" else batch.cpu())
+            return batch.reshape(-1) if flatten else batch
+
+        return postproc
 
     def __init__(self, goal_dim: int, *, seed: int | None = None, device: torch.device | str | None = None) -> None:
         if isinstance(goal_dim, bool) or not isinstance(goal_dim, int) or goal_dim < 1:

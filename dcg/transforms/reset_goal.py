@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -11,9 +12,9 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey, unravel_key
 from torchrl.data import Categorical, Composite, TensorSpec
-from torchrl.envs import GymWrapper, Transform
+from torchrl.envs import Compose, GymWrapper, Transform
 
-from dcg._compat import reset_mask
+from dcg._compat import reset_mask, transform_holder
 from dcg.proposers.proposer import GoalProposer
 
 __all__ = ["ResetGoal"]
@@ -54,6 +55,12 @@ class ResetGoal(Transform):
     - otherwise (e.g. ``ParallelEnv(GymEnv)``) pass ``reward_fn``: the reward and success are then recomputed from
       ``("next", achieved_goal_key)`` and the goal at every step, which is right whatever the worker envs think.
 
+    Order and observing: put ResetGoal before every transform that reads the goal (``Compose(ResetGoal(...),
+    CatTensors([...,"desired_goal"], ...))``; the other order is refused, since the reader would see the base env's
+    own goal at every reset), and show a proposer that learns every collected batch
+    (``proposer.observe(data)``, or ``Collector(..., postproc=proposer.as_postproc())``): ResetGoal warns once when
+    such a proposer has served ``warn_unobserved_after`` resets without being observed.
+
     Place the transform on top of a batched env, not inside its workers: a proposer copied into worker processes
     would neither share its RNG nor see :meth:`~dcg.proposers.GoalProposer.observe`.
 
@@ -74,6 +81,9 @@ class ResetGoal(Transform):
             own reward and success are kept; note that the *reset* output's success entry is then the env's, computed
             for the goal it sampled itself (step outputs are right for envs that read the goal). Pass the env's own
             reward (e.g. ``ResetGoal(proposer, reward_fn=CrossGrid().reward_fn)``) to have it right as well.
+        warn_unobserved_after (int, optional): warn once when a proposer that learns from data
+            (:attr:`~dcg.proposers.GoalProposer.learns_from_data`) has chosen the goals of this many resets without
+            a single :meth:`~dcg.proposers.GoalProposer.observe`. Default ``20``; ``None``: never.
         reset_key (NestedKey, optional): the partial-reset entry. Default: the parent env's only reset key, or
             ``"_reset"`` among several (an error otherwise), and ``"_reset"`` without a parent.
 
@@ -116,6 +126,7 @@ class ResetGoal(Transform):
         reward_key: NestedKey = "reward",
         reward_fn: RewardFn | None = None,
         reset_key: NestedKey | None = None,
+        warn_unobserved_after: int | None = 20,
     ) -> None:
         if not callable(getattr(proposer, "propose", None)):
             raise TypeError(f"proposer must be a GoalProposer (with a propose(n) method), got {proposer!r}.")
@@ -135,6 +146,10 @@ class ResetGoal(Transform):
         self.reward_key = reward_key
         self.reward_fn = reward_fn
         self.reset_key = reset_key
+        self.warn_unobserved_after = warn_unobserved_after
+        self._resets_served = 0
+        self._warned_unobserved = False
+        self._order_checked = False
 
     # -- helpers --------------------------------------------------------------------------------------------------
     @property
@@ -240,8 +255,52 @@ class ResetGoal(Transform):
             value = value.astype(current.dtype, copy=False).reshape(current.shape)
         unwrapped.goal = value.copy()
 
+    # -- wiring checks --------------------------------------------------------------------------------------------
+    def _check_order(self) -> None:
+        """Refuse a transform that reads the goal and runs before this one in the same ``Compose``: at every reset
+        it would see the base env's own goal, not the proposer's."""
+        holder = transform_holder(self)
+        if not isinstance(holder, Compose):
+            return
+        for transform in holder.transforms:
+            if transform is self:
+                return
+            reads = [unravel_key(k) for k in (getattr(transform, "in_keys", None) or [])]
+            if self.goal_key in reads:
+                name = type(transform).__name__
+                raise ValueError(
+                    f"{name} reads {self.goal_key!r} but runs before ResetGoal in the same env: at every reset it "
+                    "would see the base env's own goal, not the proposer's, and every episode's first input would be "
+                    f"made from the wrong goal. Put ResetGoal first: Compose(ResetGoal(...), {name}(...))."
+                )
+
+    def set_container(self, container: Any) -> None:
+        super().set_container(container)
+        self._check_order()
+
+    def _warn_if_never_observed(self) -> None:
+        proposer = self.proposer
+        after = self.warn_unobserved_after
+        if self._warned_unobserved or after is None or self._resets_served < after:
+            return
+        if not getattr(proposer, "learns_from_data", False) or getattr(proposer, "observed_batches", 1) > 0:
+            return
+        self._warned_unobserved = True
+        warnings.warn(
+            f"ResetGoal: {type(proposer).__name__} has chosen the goals of {self._resets_served} resets but was never "
+            "observed. It learns from collected data (observe(batch)); without it, it keeps proposing what it "
+            "proposes before any data (Directed HER: only targets). Call proposer.observe(data) on every collected "
+            "batch, or build the collector with postproc=proposer.as_postproc() (flatten=True when the collector "
+            "writes into a replay_buffer). warn_unobserved_after=None silences this.",
+            UserWarning,
+            stacklevel=2,
+        )
+
     # -- reset ----------------------------------------------------------------------------------------------------
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        if not self._order_checked:  # transforms inserted after the Compose was built
+            self._check_order()
+            self._order_checked = True
         batch_size = tensordict_reset.batch_size
         mask = reset_mask(self.reset_key, tensordict).reshape(batch_size).to(tensordict_reset.device)
         k = int(mask.sum())
@@ -263,6 +322,8 @@ class ResetGoal(Transform):
             return tensordict_reset.select(*keys, strict=False).reshape(-1)[flat_mask]
 
         flat_goal[flat_mask] = self._proposals(k, goal_shape, flat_goal, rows)
+        self._resets_served += 1
+        self._warn_if_never_observed()
         goal = flat_goal.reshape(*batch_size, *goal_shape)
         tensordict_reset.set(self.goal_key, goal)
         logger.debug("%s: %d of %d envs reset, new goals proposed.", type(self).__name__, k, flat_mask.numel())

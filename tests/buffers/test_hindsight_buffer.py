@@ -154,3 +154,14 @@ def test_state_dict_round_trip_and_repr():
     torch.manual_seed(5)
     assert (a == other.sample()).all()
     assert "HindsightSampler(strategy='final', relabel_ratio=0.5)" in repr(rb)
+
+
+def test_a_collector_batch_written_unflattened_is_refused_with_the_postproc_fix():
+    rb = HindsightReplayBuffer(LazyTensorStorage(100), REWARD, batch_size=8)
+    with pytest.raises(
+        ValueError, match=r"shape \(2, 4\).*reshape\(-1\).*postproc=proposer.as_postproc\(flatten=True\)"
+    ):
+        rb.extend(episodes(2, 4).reshape(2, 4))
+    assert len(rb) == 0
+    rb.extend(episodes(2, 4))
+    assert len(rb) == 8

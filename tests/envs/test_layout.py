@@ -255,3 +255,24 @@ def test_mazegrid_is_a_corridor_maze():
     torch.testing.assert_close(end, torch.tensor([[0.2, 0.0]]))
     for waypoint in MAZEGRID.route:
         assert bool(MAZEGRID.is_feasible(torch.tensor([waypoint])).all())
+
+
+def test_targets_and_evaluation_goals_come_from_the_layout_as_the_recipes_draw_them():
+    """One default evaluation seed for the layout, grid_goal_sets, make_task and the configs; the same targets."""
+    import yaml
+
+    from dcg.envs.layout import EVAL_SEED
+    from dcg.evaluation import grid_goal_sets
+    from dcg.tasks import make_task
+
+    for layout in (CROSSGRID, MAZEGRID):
+        task = make_task(layout.name, seed=3)
+        assert torch.equal(layout.targets(100, seed=3), task.targets)
+        goals = layout.eval_goals()
+        for name in ("space", "target"):
+            assert torch.equal(goals[name], task.eval_goals[name])
+            assert torch.equal(grid_goal_sets(layout)[name], goals[name])
+    assert EVAL_SEED == 1234
+    for config in ("her", "goalgan"):
+        path = __import__("pathlib").Path(__file__).parents[2] / "recipes" / "configs" / f"{config}.yaml"
+        assert yaml.safe_load(path.read_text())["eval_seed"] == EVAL_SEED
