@@ -91,6 +91,10 @@ class DirectedHERProposer(TargetRatingMixin, GoalProposer):
     at the ``("next", "done")`` flags along the last batch dimension (:func:`dcg.trajectories.trajectory_ids`). When
     the batch has a ``mask_key`` entry (collectors with ``split_trajs=True``), padded rows are ignored.
 
+    Pretrain the discriminator before the first collection with :meth:`pretrain` (the recipes' ``pretrain_steps``).
+    Show the proposer every collected batch (:meth:`observe`, or ``Collector(..., postproc=proposer.as_postproc())``):
+    unobserved it proposes only targets, and :class:`~dcg.transforms.ResetGoal` warns.
+
     The discriminator, its targets and its training live in :attr:`rating` (a
     :class:`~dcg.proposers.TargetRating`), which also draws the Prio samples.
 
@@ -231,6 +235,39 @@ class DirectedHERProposer(TargetRatingMixin, GoalProposer):
             float(self._ratings.mean()),
         )
         return ObserveRecord(fit=fit, goals=self._goal_set.clone(), ratings=self._ratings.clone())
+
+    def pretrain(self, states: torch.Tensor, *, steps: int | None = None) -> ObserveRecord:
+        """Pretrain the discriminator on the targets against ``states`` the initial policy reaches, before any data.
+
+        Without it the first :meth:`observe` fits a discriminator that has never seen the targets, and its first
+        ratings are near chance. ``recipes/her.py`` does this with the achieved goals of ``pretrain_rollouts``
+        random rollouts and ``pretrain_steps`` optimizer steps (``discriminator:`` in ``recipes/configs/her.yaml``).
+        Uses the discriminator's ``pretrain(states, targets, ...)`` when it has one (the
+        :class:`~dcg.modules.TargetDiscriminator` does), else ``fit(targets, states, ...)``; nothing without
+        ``train_discriminator``.
+
+        Args:
+            states (tensor [k, goal_dim]): achieved goals of the initial policy (e.g. random rollouts).
+
+        Keyword Args:
+            steps (int, optional): optimizer steps. Default ``discriminator_steps``.
+
+        Returns:
+            an :class:`~dcg.proposers.ObserveRecord` with the statistics in ``fit`` (``None`` without
+            ``train_discriminator``).
+
+        Examples:
+            >>> import torch
+            >>> from dcg.envs import CROSSGRID
+            >>> from dcg.modules import TargetDiscriminator
+            >>> from dcg.proposers import DirectedHERProposer
+            >>> proposer = DirectedHERProposer(TargetDiscriminator(2), CROSSGRID.targets(50), seed=0)
+            >>> record = proposer.pretrain(CROSSGRID.sample_uniform(500), steps=200)
+            >>> record.fit["accuracy"] > 0.5
+            True
+        """
+        states = check_goals(states, "states", goal_dim=self.goal_dim).cpu().float()
+        return ObserveRecord(fit=self.rating.pretrain(states, generator=self.generator, steps=steps))
 
     # -- proposing ------------------------------------------------------------------------------------------------
     def _propose(self, n: int) -> torch.Tensor:

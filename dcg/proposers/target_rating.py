@@ -164,18 +164,21 @@ class TargetRating:
         )
         return self.last_fit
 
-    def pretrain(self, states: torch.Tensor, *, generator: torch.Generator | None = None) -> dict[str, float] | None:
+    def pretrain(
+        self, states: torch.Tensor, *, generator: torch.Generator | None = None, steps: int | None = None
+    ) -> dict[str, float] | None:
         """Pretrain the discriminator on the targets against ``states`` reached by the initial policy.
 
         Uses the discriminator's ``pretrain(states, targets, ...)`` when it has one, else ``fit(targets, states,
-        ...)``; nothing without ``train_discriminator``.
+        ...)``; nothing without ``train_discriminator``. ``steps``: optimizer steps (default ``discriminator_steps``).
 
         Returns:
             the statistics (also kept as :attr:`last_fit`), or ``None`` without ``train_discriminator``.
         """
         if not self.train_discriminator:
             return None
-        kwargs = {"steps": self.discriminator_steps, "batch_size": self.discriminator_batch_size}
+        steps = self.discriminator_steps if steps is None else check_count(steps, "steps", minimum=1)
+        kwargs = {"steps": steps, "batch_size": self.discriminator_batch_size}
         pretrain = getattr(self.discriminator, "pretrain", None)
         if callable(pretrain):
             self.last_fit = pretrain(states, self.targets, generator=generator, **kwargs)
