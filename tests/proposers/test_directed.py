@@ -175,7 +175,51 @@ def test_prio_with_zero_ratings_falls_back_to_uniform() -> None:
     proposer = DirectedHERProposer(XRating(), TARGETS, eps=0.0, prio=True, train_discriminator=False, seed=0)
     proposer.observe(batch_2d())
     proposer.load_state_dict({**proposer.state_dict(), "ratings": torch.zeros(5)})
-    assert proposer.propose(10).shape == (10, 2)
+    n = 10000
+    goals = proposer.propose(n)
+    assert goals.shape == (n, 2)
+    counts = (goals[:, None] == proposer.last_goal_set).all(-1).float().sum(0)  # proposals per goal of the set
+    assert counts.sum() == n
+    chi2 = float(((counts - n / 5) ** 2 / (n / 5)).sum())
+    assert chi2 < 18.47, counts.tolist()  # uniform over the 5 goals (0.999 quantile, 4 degrees of freedom)
+
+
+class FitCountingRating(XRating):
+    """Rates every goal by the number of fits it has had: a rating made before the batch's fit reads 0."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.fits = 0
+
+    def rate(self, goals: torch.Tensor) -> torch.Tensor:
+        return torch.full((goals.shape[0],), float(self.fits)) + 0.01 * goals[:, 0]
+
+    def fit(self, targets, negatives, **kwargs):
+        self.fits += 1
+        return super().fit(targets, negatives, **kwargs)
+
+
+def test_the_goals_are_rated_by_the_discriminator_fitted_on_the_batch() -> None:
+    """observe fits on the batch, then rates it: the stored ratings are those of the discriminator after the fit."""
+    proposer = DirectedHERProposer(FitCountingRating(), TARGETS, seed=0)
+    for fits in (1, 2, 3):
+        record = proposer.observe(batch_2d(fits))
+        assert bool((proposer.last_ratings.round() == fits).all()), proposer.last_ratings
+        assert torch.equal(record.ratings, proposer.last_ratings) and record.fit == {"loss": 0.0, "accuracy": 1.0}
+
+
+@pytest.mark.parametrize("observed", [False, True])
+def test_every_target_is_proposed(observed: bool) -> None:
+    """Target draws cover every target, uniformly, before and after the first observe."""
+    targets = torch.stack([torch.full((7,), 0.95), torch.linspace(-0.3, 0.3, 7)], -1)
+    proposer = DirectedHERProposer(XRating(), targets, eps=1.0, train_discriminator=False, seed=3)
+    if observed:
+        proposer.observe(batch_2d())
+    n = 7000
+    counts = (proposer.propose(n)[:, None] == targets).all(-1).float().sum(0)
+    assert bool((counts > 0).all()), counts.tolist()
+    chi2 = float(((counts - n / 7) ** 2 / (n / 7)).sum())
+    assert chi2 < 22.46, counts.tolist()  # the 0.999 quantile of chi-square with 6 degrees of freedom
 
 
 def test_state_round_trip() -> None:
