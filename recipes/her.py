@@ -25,7 +25,7 @@ rows after it are dropped). Checkpoints are read as tensors and plain containers
 Each cycle collects ``n_envs`` episodes in parallel with a stock TorchRL ``Collector`` over
 ``TransformedEnv(<env>, ResetGoal(proposer))`` (``<env>``: a batched grid env, or for a gymnasium GoalEnv id a
 ``GoalEnvBatch``, or a ``ParallelEnv`` of ``workers`` of them; see ``dcg.harness.tasks``), stores them in a
-``TensorDictReplayBuffer`` whose ``HindsightSampler`` + ``HindsightRelabel`` replay future achieved goals, and runs
+``HindsightReplayBuffer`` (dcg.buffers) whose sampler and relabelling replay future achieved goals, and runs
 ``updates`` DDPG steps
 (``HERDDPGLoss``: TorchRL's ``DDPGLoss`` with clipped targets and an action penalty). The proposer sees each
 cycle's episodes (``proposer.observe``): Directed HER rates their achieved goals with the target discriminator and
@@ -76,11 +76,11 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
-from torchrl.data import TensorDictReplayBuffer
 from torchrl.envs import TransformedEnv
 from torchrl.modules import MLP
 from tqdm import tqdm
 
+from dcg.buffers import HindsightReplayBuffer
 from dcg.collectors import DriverGoalCollector
 from dcg.evaluation import coverage
 from dcg.harness.config import load_config, run_main
@@ -96,14 +96,14 @@ from dcg.proposers import (
     GoalProposer,
     MEGAProposer,
     NearestAchievedGoalProposer,
+    ObserveRecord,
     OMEGAProposer,
     TargetGoalProposer,
     VDSProposer,
 )
 from dcg.proposers.env_goals import EnvOwnGoals
-from dcg.samplers import HindsightSampler
 from dcg.storages import IndexSelectStorage
-from dcg.transforms import HindsightRelabel, ResetGoal
+from dcg.transforms import ResetGoal
 
 from recipe_schemas import HER_SCHEMA  # recipes/recipe_schemas.py, beside this script
 
@@ -400,13 +400,14 @@ def attach_agent(proposer: GoalProposer, agent: Agent) -> None:
         proposer.attach_agent(**{name: functions[name] for name in proposer.needs_agent})
 
 
-def build_buffer(cfg: dict, task: Task) -> TensorDictReplayBuffer:
-    """The replay buffer; its sampler draws hindsight goals (future achieved goals) and the transform relabels."""
-    sampler = HindsightSampler(strategy=cfg["relabel"]["strategy"], k=cfg["relabel"]["k"])
-    return TensorDictReplayBuffer(
-        storage=IndexSelectStorage(cfg["buffer_size"], device=torch.device(cfg["device"])),
-        sampler=sampler,
-        transform=HindsightRelabel(sampler, task.reward_fn, terminate_on_success=task.terminate_on_success),
+def build_buffer(cfg: dict, task: Task) -> HindsightReplayBuffer:
+    """The replay buffer: hindsight goals (future achieved goals of the same trajectory), relabelled in every sample."""
+    return HindsightReplayBuffer(
+        IndexSelectStorage(cfg["buffer_size"], device=torch.device(cfg["device"])),
+        task.reward_fn,
+        strategy=cfg["relabel"]["strategy"],
+        k=cfg["relabel"]["k"],
+        terminate_on_success=task.terminate_on_success,
         batch_size=cfg["batch_size"],
     )
 
@@ -427,7 +428,7 @@ def save_checkpoint(
     run: RunFolder,
     agent: Agent,
     proposer: GoalProposer,
-    buffer: TensorDictReplayBuffer,
+    buffer: HindsightReplayBuffer,
     initial_goals: list[torch.Tensor],
     counters: dict[str, Any],
 ) -> None:
@@ -491,22 +492,22 @@ def store(
     initial_goals: list[torch.Tensor],
     agent: Agent,
     proposer: GoalProposer,
-    buffer: TensorDictReplayBuffer,
-) -> int:
+    buffer: HindsightReplayBuffer,
+) -> tuple[int, ObserveRecord]:
     """Files a cycle's episodes: trajectory ids, initial goals, proposer, normalisers, replay buffer.
 
     A new collector counts trajectory ids from 0 again: ``traj_offset`` keeps them unique across resumes. Returns
-    the next free trajectory id.
+    the next free trajectory id and what the proposer's ``observe`` did.
     """
     data["collector", "traj_ids"] += traj_offset
     next_traj_id = int(data["collector", "traj_ids"].max()) + 1
     goals = data["desired_goal"]
     initial_goals.append(goals[..., 0, :].reshape(-1, goals.shape[-1]).cpu().clone())
-    proposer.observe(data if data.device is None or data.device.type == "cpu" else data.cpu())  # proposers: CPU
+    observed = proposer.observe(data if data.device is None or data.device.type == "cpu" else data.cpu())  # on CPU
     agent.obs_norm.update(data["observation"])
     agent.goal_norm.update(torch.cat([data["desired_goal"], data["next", "achieved_goal"]]))
     buffer.extend(data.reshape(-1))
-    return next_traj_id
+    return next_traj_id, observed
 
 
 def update(agent: Agent, batch: TensorDictBase) -> TensorDictBase:
@@ -521,7 +522,7 @@ def update(agent: Agent, batch: TensorDictBase) -> TensorDictBase:
     return losses
 
 
-def train(agent: Agent, buffer: TensorDictReplayBuffer, updates: int) -> tuple[TensorDictBase, TensorDictBase]:
+def train(agent: Agent, buffer: HindsightReplayBuffer, updates: int) -> tuple[TensorDictBase, TensorDictBase]:
     """``updates`` DDPG steps on batches sampled (and relabelled) from the buffer; the last losses and batch."""
     for _ in range(updates):
         batch = buffer.sample()
@@ -538,14 +539,14 @@ def evaluate(eval_env: TransformedEnv, actor: HERActor, task: Task) -> dict[str,
 
 
 def train_metrics(
-    data: TensorDictBase, losses: TensorDictBase, batch: TensorDictBase, proposer: GoalProposer
+    data: TensorDictBase, losses: TensorDictBase, batch: TensorDictBase, fit: dict[str, float] | None
 ) -> dict[str, float | str]:
-    """The metrics of a cycle's collection and its last update."""
+    """The metrics of a cycle's collection and its last update; ``fit``: the proposer's latest discriminator fit."""
     return {
         "train_success": data["next", "success"].any(-2).float().mean().item(),
         "loss_actor": losses["loss_actor"].item(),
         "loss_critic": losses["loss_value"].item(),
-        "disc_accuracy": (getattr(proposer, "last_fit", None) or {}).get("accuracy", ""),
+        "disc_accuracy": (fit or {}).get("accuracy", ""),
         "relabelled": batch["relabelled"].float().mean().item(),
     }
 
@@ -586,9 +587,10 @@ def main(argv: list[str]) -> dict:
     run.restore_cuda_rng(cfg["device"])  # the exploration noise on a GPU
     bar = tqdm(total=cfg["cycles"], initial=run.done, disable=not cfg["progress"], desc=run.path.name)
     t0 = time.perf_counter() - wall
-    metrics = {}
+    metrics, fit = {}, None  # fit: the latest discriminator fit the proposer reported
     for cycle, data in enumerate(collector, start=run.done + 1):
-        next_traj_id = store(data, traj_offset, initial_goals, agent, proposer, buffer)
+        next_traj_id, observed = store(data, traj_offset, initial_goals, agent, proposer, buffer)
+        fit = observed.fit if observed.fit is not None else fit
         env_steps += data.numel()
         losses, batch = train(agent, buffer, cfg["updates"])
         n_updates += cfg["updates"]
@@ -600,7 +602,7 @@ def main(argv: list[str]) -> dict:
                 "updates": n_updates,
                 "wall_s": round(wall, 2),
                 **evaluate(eval_env, agent.actor, task),
-                **train_metrics(data, losses, batch, proposer),
+                **train_metrics(data, losses, batch, fit),
             }
             run.log(metrics, step=env_steps)
             bar.set_postfix({k[9:]: f"{v:.2f}" for k, v in metrics.items() if k.startswith("coverage_")})

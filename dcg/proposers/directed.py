@@ -18,7 +18,7 @@ from tensordict.utils import NestedKey, unravel_key
 
 from dcg.modules.discriminator import TargetDiscriminator
 from dcg.proposers.checks import achieved_goals, check_fraction, check_goals
-from dcg.proposers.proposer import GoalProposer
+from dcg.proposers.proposer import GoalProposer, ObserveRecord
 from dcg.proposers.target_rating import TargetRating, TargetRatingMixin
 from dcg.trajectories import collector_mask, trajectory_ids
 
@@ -91,6 +91,10 @@ class DirectedHERProposer(TargetRatingMixin, GoalProposer):
     at the ``("next", "done")`` flags along the last batch dimension (:func:`dcg.trajectories.trajectory_ids`). When
     the batch has a ``mask_key`` entry (collectors with ``split_trajs=True``), padded rows are ignored.
 
+    Pretrain the discriminator before the first collection with :meth:`pretrain` (the recipes' ``pretrain_steps``).
+    Show the proposer every collected batch (:meth:`observe`, or ``Collector(..., postproc=proposer.as_postproc())``):
+    unobserved it proposes only targets, and :class:`~dcg.transforms.ResetGoal` warns.
+
     The discriminator, its targets and its training live in :attr:`rating` (a
     :class:`~dcg.proposers.TargetRating`), which also draws the Prio samples.
 
@@ -133,7 +137,9 @@ class DirectedHERProposer(TargetRatingMixin, GoalProposer):
         >>> batch = TensorDict(
         ...     {("next", "achieved_goal"): achieved, ("collector", "traj_ids"): traj_ids}, batch_size=[2, 10]
         ... )
-        >>> proposer.observe(batch)  # trains the discriminator, then keeps the best goal of each trajectory
+        >>> record = proposer.observe(batch)  # trains the discriminator, then keeps the best goal of each trajectory
+        >>> sorted(record.fit) == sorted(proposer.last_fit) and record.goals.shape == (2, 2)
+        True
         >>> proposer.last_goal_set.shape
         torch.Size([2, 2])
         >>> proposer.last_goal_set[0].tolist()  # the first trajectory's goal closest to the targets
@@ -187,8 +193,12 @@ class DirectedHERProposer(TargetRatingMixin, GoalProposer):
         return self._ratings.clone()
 
     # -- observing ------------------------------------------------------------------------------------------------
-    def observe(self, batch: TensorDictBase) -> None:
+    def observe(self, batch: TensorDictBase) -> ObserveRecord:
         """Fit the discriminator (if ``train_discriminator``) and replace the goal set by each trajectory's best goal.
+
+        Returns:
+            an :class:`~dcg.proposers.ObserveRecord` with the fit's statistics (``fit``), the new goal set
+            (``goals``) and its ratings (``ratings``); empty for an empty batch.
 
         Args:
             batch (TensorDictBase): a collector's batch, ``[n_envs, T]`` or flat ``[N]``, with ``achieved_goal_key``
@@ -203,7 +213,7 @@ class DirectedHERProposer(TargetRatingMixin, GoalProposer):
         n = goals.shape[0]
         if n == 0:
             logger.debug("%s.observe: empty batch, goal set unchanged.", type(self).__name__)
-            return
+            return ObserveRecord()
         traj_ids = trajectory_ids(
             batch, n, traj_key=self.traj_key, done_key=self.done_key, who=f"{type(self).__name__}.observe"
         )
@@ -211,8 +221,8 @@ class DirectedHERProposer(TargetRatingMixin, GoalProposer):
         if keep is not None:
             goals, traj_ids = goals[keep], traj_ids[keep]
             if goals.shape[0] == 0:
-                return
-        self.rating.fit(goals, generator=self.generator)
+                return ObserveRecord()
+        fit = self.rating.fit(goals, generator=self.generator)
         ratings = self.rating.rate(goals)
         _, rows = best_per_trajectory(ratings, traj_ids)
         self._goal_set = goals[rows].clone()
@@ -224,6 +234,40 @@ class DirectedHERProposer(TargetRatingMixin, GoalProposer):
             rows.shape[0],
             float(self._ratings.mean()),
         )
+        return ObserveRecord(fit=fit, goals=self._goal_set.clone(), ratings=self._ratings.clone())
+
+    def pretrain(self, states: torch.Tensor, *, steps: int | None = None) -> ObserveRecord:
+        """Pretrain the discriminator on the targets against ``states`` the initial policy reaches, before any data.
+
+        Without it the first :meth:`observe` fits a discriminator that has never seen the targets, and its first
+        ratings are near chance. ``recipes/her.py`` does this with the achieved goals of ``pretrain_rollouts``
+        random rollouts and ``pretrain_steps`` optimizer steps (``discriminator:`` in ``recipes/configs/her.yaml``).
+        Uses the discriminator's ``pretrain(states, targets, ...)`` when it has one (the
+        :class:`~dcg.modules.TargetDiscriminator` does), else ``fit(targets, states, ...)``; nothing without
+        ``train_discriminator``.
+
+        Args:
+            states (tensor [k, goal_dim]): achieved goals of the initial policy (e.g. random rollouts).
+
+        Keyword Args:
+            steps (int, optional): optimizer steps. Default ``discriminator_steps``.
+
+        Returns:
+            an :class:`~dcg.proposers.ObserveRecord` with the statistics in ``fit`` (``None`` without
+            ``train_discriminator``).
+
+        Examples:
+            >>> import torch
+            >>> from dcg.envs import CROSSGRID
+            >>> from dcg.modules import TargetDiscriminator
+            >>> from dcg.proposers import DirectedHERProposer
+            >>> proposer = DirectedHERProposer(TargetDiscriminator(2), CROSSGRID.targets(50), seed=0)
+            >>> record = proposer.pretrain(CROSSGRID.sample_uniform(500), steps=200)
+            >>> record.fit["accuracy"] > 0.5
+            True
+        """
+        states = check_goals(states, "states", goal_dim=self.goal_dim).cpu().float()
+        return ObserveRecord(fit=self.rating.pretrain(states, generator=self.generator, steps=steps))
 
     # -- proposing ------------------------------------------------------------------------------------------------
     def _propose(self, n: int) -> torch.Tensor:

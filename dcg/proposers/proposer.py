@@ -16,9 +16,11 @@ Two optional parts serve the curricula that look at the agent (MEGA, OMEGA, VDS)
 
 from __future__ import annotations
 
+import functools
 import logging
 from abc import ABC, abstractmethod
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import torch
@@ -26,7 +28,7 @@ from tensordict import NestedKey, TensorDictBase
 
 from dcg.proposers.checks import check_count
 
-__all__ = ["AGENT_FUNCTIONS", "AgentFn", "GoalProposer"]
+__all__ = ["AGENT_FUNCTIONS", "AgentFn", "GoalProposer", "ObserveRecord"]
 
 AgentFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 """An agent function of ``(observation [n, obs_dim], goal [n, goal_dim])``: a ``value_fn`` returns the critic's value
@@ -37,6 +39,45 @@ AGENT_FUNCTIONS = ("value_fn", "policy_fn")
 """The agent functions :meth:`GoalProposer.attach_agent` takes."""
 
 logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ObserveRecord:
+    """What one :meth:`GoalProposer.observe` call did: returned by it, for logs and plots.
+
+    Every field is ``None`` when the call did not do that part (a proposer that does not learn returns
+    ``ObserveRecord()``; a GoalGAN batch in which no episode ended leaves ``gan`` ``None``).
+
+    Attributes:
+        fit (dict or None): the target discriminator's fit statistics (``"loss"``, ``"accuracy"``, ...), Directed
+            HER and Directed GoalGAN.
+        gan (dict or None): the GAN's training statistics (``"discriminator_loss"``, ``"generator_loss"``), GoalGAN.
+        goals (tensor [G, goal_dim] or None): the goals the call labelled (GoalGAN) or kept as the next goal set
+            (Directed HER).
+        rates (tensor [G] or None): the goals' success rates (GoalGAN).
+        labels (tensor [G] or None): the goals' labels, ``0`` too hard, ``1`` intermediate, ``2`` mastered (GoalGAN).
+        ratings (tensor [G] or None): the discriminator's ratings of ``goals`` (Directed HER).
+
+    Examples:
+        >>> from dcg.proposers import ObserveRecord
+        >>> record = ObserveRecord(fit={"accuracy": 0.9})
+        >>> record.fit["accuracy"], record.gan
+        (0.9, None)
+        >>> ObserveRecord().learned
+        False
+    """
+
+    fit: dict[str, float] | None = None
+    gan: dict[str, float] | None = None
+    goals: torch.Tensor | None = None
+    rates: torch.Tensor | None = None
+    labels: torch.Tensor | None = None
+    ratings: torch.Tensor | None = None
+
+    @property
+    def learned(self) -> bool:
+        """Whether the call learned anything (a fit, a GAN training, goals labelled or kept)."""
+        return any(v is not None for v in (self.fit, self.gan, self.goals))
 
 
 def _initial_seed(seed: int | None) -> int:
@@ -110,6 +151,69 @@ class GoalProposer(ABC):
     """
 
     needs_agent: ClassVar[tuple[str, ...]] = ()
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        # Count the batches every observe sees (the never-observed warning of ResetGoal reads the count), and mark
+        # the proposers that learn from data: those whose class defines an observe of its own.
+        super().__init_subclass__(**kwargs)
+        observe = cls.__dict__.get("observe")
+        if observe is None or getattr(observe, "_counts_batches", False):
+            return
+
+        @functools.wraps(observe)
+        def counted(self: GoalProposer, batch: TensorDictBase) -> ObserveRecord:
+            if self.__dict__.get("_observing"):  # a subclass's observe calling its base's: one batch
+                return observe(self, batch)
+            self.__dict__["_observing"] = True
+            try:
+                return observe(self, batch)
+            finally:
+                self.__dict__["_observing"] = False
+                self.__dict__["_observed_batches"] = self.__dict__.get("_observed_batches", 0) + 1
+
+        counted._counts_batches = True  # type: ignore[attr-defined]
+        cls.observe = counted  # type: ignore[method-assign]
+
+    @property
+    def learns_from_data(self) -> bool:
+        """Whether :meth:`observe` learns (the class or a base below :class:`GoalProposer` defines it): such a
+        proposer must be shown every collected batch, or it keeps proposing what it proposed before any data."""
+        return type(self).observe is not GoalProposer.observe
+
+    @property
+    def observed_batches(self) -> int:
+        """How many batches :meth:`observe` has seen."""
+        return self.__dict__.get("_observed_batches", 0)
+
+    def as_postproc(self, *, flatten: bool = False) -> Callable[[TensorDictBase], TensorDictBase]:
+        """A ``postproc`` for TorchRL collectors that shows every collected batch to :meth:`observe`.
+
+        ``Collector(env, policy, ..., postproc=proposer.as_postproc())`` observes each batch before the collector
+        yields it (or writes it into its ``replay_buffer``), so the proposer learns without a line in the loop. The
+        proposer sees the batch on the CPU (a copy when it lives elsewhere); the batch itself is returned unchanged,
+        or flattened to ``[N]`` rows with ``flatten=True``, which a collector's ``replay_buffer=`` of single
+        transitions (a :class:`dcg.buffers.HindsightReplayBuffer`) needs.
+
+        Keyword Args:
+            flatten (bool): return ``batch.reshape(-1)``. Default ``False``.
+
+        Examples:
+            >>> import torch
+            >>> from tensordict import TensorDict
+            >>> from dcg.proposers import NearestAchievedGoalProposer
+            >>> proposer = NearestAchievedGoalProposer(torch.tensor([[1.0, 0.0]]), seed=0)
+            >>> postproc = proposer.as_postproc(flatten=True)
+            >>> batch = TensorDict({("next", "achieved_goal"): torch.rand(2, 5, 2)}, batch_size=[2, 5])
+            >>> postproc(batch).shape, proposer.observed_batches
+            (torch.Size([10]), 1)
+        """
+
+        def postproc(batch: TensorDictBase) -> TensorDictBase:
+            device = batch.device
+            self.observe(batch if device is None or device.type == "cpu" else batch.cpu())
+            return batch.reshape(-1) if flatten else batch
+
+        return postproc
 
     def __init__(self, goal_dim: int, *, seed: int | None = None, device: torch.device | str | None = None) -> None:
         if isinstance(goal_dim, bool) or not isinstance(goal_dim, int) or goal_dim < 1:
@@ -237,8 +341,11 @@ class GoalProposer(ABC):
         return fn
 
     # -- learning -----------------------------------------------------------------------------------------------
-    def observe(self, batch: TensorDictBase) -> None:
-        """Learn from collected data; the default does nothing.
+    def observe(self, batch: TensorDictBase) -> ObserveRecord:
+        """Learn from collected data; the default does nothing (and returns an empty :class:`ObserveRecord`).
+
+        Returns:
+            an :class:`ObserveRecord` of what the call did (fit statistics, goals, labels, ...).
 
         Contract: ``batch`` is a collector's output (shape ``[n_envs, T]`` or flattened ``[N]``) with at least
         ``desired_goal`` (the behavioural goal), ``("next", "achieved_goal")``, ``("next", "success")``,
@@ -246,7 +353,7 @@ class GoalProposer(ABC):
         ``batch`` in place, and must accept batches from several calls of :meth:`propose` (goals of episodes that
         started before the latest call).
         """
-        return None
+        return ObserveRecord()
 
     # -- checkpointing ------------------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
