@@ -532,6 +532,11 @@ def _multisync_fits(cfg: Mapping[str, Any]) -> str | None:
         )
     if cfg["device"] != "cpu":
         return f"collector=multisync collects on the CPU; got device={cfg['device']} (use collector=env)"
+    if cfg["random_steps"]:
+        return (
+            f"collector=multisync cannot run random_steps={cfg['random_steps']}: its workers explore with copies of "
+            "the policy (use collector=env)"
+        )
     return None
 
 
@@ -603,8 +608,11 @@ HER_SCHEMA = Schema(
         "action_l2": _NON_NEGATIVE,
         "gamma": Float(low=0, high=1, high_open=True, optional=True),
         "clip_obs": _POSITIVE,
+        "layer_norm": Bool(),
         "random_prob": _FRACTION,
         "noise_std": _NON_NEGATIVE,
+        "random_steps": Int(low=0),
+        "warm_up": Int(low=0),
         "eps": _FRACTION,
         "n_targets": _COUNT,
         "discriminator": {

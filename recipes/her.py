@@ -306,6 +306,9 @@ def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
     goal_norm = RunningNormalizer(goal_dim, clip=cfg["clip_obs"], device=device)
     hidden = cfg["hidden"]
     activation = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[cfg["activation"]]
+    # layer_norm: Linear, LayerNorm, activation in every hidden layer (spitis/mrl's FCBody); none by default
+    norm = {"norm_class": torch.nn.LayerNorm, "norm_kwargs": [{"normalized_shape": h} for h in hidden]}
+    norm = norm if cfg["layer_norm"] else {}
     spec = env.action_spec_unbatched
     actor = HERActor(
         MLP(
@@ -314,6 +317,7 @@ def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
             num_cells=hidden,
             activation_class=activation,
             device=device,
+            **norm,
         ),
         [obs_norm, goal_norm],
         low=spec.space.low,
@@ -326,6 +330,7 @@ def build_agent(cfg: dict, task: Task, env: TransformedEnv) -> Agent:
             num_cells=hidden,
             activation_class=activation,
             device=device,
+            **norm,
         ),
         [obs_norm, goal_norm],
     )
@@ -503,6 +508,12 @@ def update(agent: Agent, batch: TensorDictBase) -> TensorDictBase:
     return losses
 
 
+def explore_at_random(agent: Agent, cfg: dict, env_steps: int) -> None:
+    """``random_steps``: every action uniformly random while fewer env steps than that were taken (spitis/mrl's
+    ``initial_explore``), then ``random_prob`` of them again. Sets the exploration of the next cycle."""
+    agent.explore.module[-1].random_prob = 1.0 if env_steps < cfg["random_steps"] else cfg["random_prob"]
+
+
 def train(agent: Agent, buffer: TensorDictReplayBuffer, updates: int) -> tuple[TensorDictBase, TensorDictBase]:
     """``updates`` DDPG steps on batches sampled (and relabelled) from the buffer; the last losses and batch."""
     for _ in range(updates):
@@ -520,15 +531,16 @@ def evaluate(eval_env: TransformedEnv, actor: HERActor, task: Task) -> dict[str,
 
 
 def train_metrics(
-    data: TensorDictBase, losses: TensorDictBase, batch: TensorDictBase, proposer: GoalProposer
+    data: TensorDictBase, losses: TensorDictBase | None, batch: TensorDictBase | None, proposer: GoalProposer
 ) -> dict[str, float | str]:
-    """The metrics of a cycle's collection and its last update."""
+    """The metrics of a cycle's collection and its last update (empty loss entries before the first: ``warm_up``)."""
+    trained = losses is not None and batch is not None
     return {
         "train_success": data["next", "success"].any(-2).float().mean().item(),
-        "loss_actor": losses["loss_actor"].item(),
-        "loss_critic": losses["loss_value"].item(),
+        "loss_actor": losses["loss_actor"].item() if trained else "",
+        "loss_critic": losses["loss_value"].item() if trained else "",
         "disc_accuracy": (getattr(proposer, "last_fit", None) or {}).get("accuracy", ""),
-        "relabelled": batch["relabelled"].float().mean().item(),
+        "relabelled": batch["relabelled"].float().mean().item() if trained else "",
     }
 
 
@@ -566,14 +578,18 @@ def main(argv: list[str]) -> dict:
         collector = make_collector(cfg, task, env, agent.explore, cycles=cfg["cycles"] - run.done)
     run.restore(proposer=proposer)  # building the collector reset the env (goals drawn) and drew random numbers
     run.restore_cuda_rng(cfg["device"])  # the exploration noise on a GPU
+    explore_at_random(agent, cfg, env_steps)
     bar = tqdm(total=cfg["cycles"], initial=run.done, disable=not cfg["progress"], desc=run.path.name)
     t0 = time.perf_counter() - wall
     metrics = {}
     for cycle, data in enumerate(collector, start=run.done + 1):
         next_traj_id = store(data, traj_offset, initial_goals, agent, proposer, buffer)
         env_steps += data.numel()
-        losses, batch = train(agent, buffer, cfg["updates"])
-        n_updates += cfg["updates"]
+        explore_at_random(agent, cfg, env_steps)  # the next cycle's
+        losses, batch = None, None
+        if env_steps > cfg["warm_up"]:  # warm_up: no update before the buffer holds more (spitis/mrl's warm_up)
+            losses, batch = train(agent, buffer, cfg["updates"])
+            n_updates += cfg["updates"]
         wall = time.perf_counter() - t0
         if cycle % cfg["eval_every"] == 0 or cycle == cfg["cycles"]:
             metrics = {

@@ -34,10 +34,13 @@ polyak: 0.9987          # target = polyak * target + (1 - polyak) * online after
 action_l2: 1.0
 gamma: null             # default 1 - 1 / horizon
 clip_obs: 5.0
+layer_norm: false       # true: LayerNorm after every hidden layer's Linear, before its activation (spitis/mrl)
 
 # exploration
 random_prob: 0.3
 noise_std: 0.2
+random_steps: 0         # every action uniformly random for the first random_steps env steps (spitis/mrl)
+warm_up: 0              # no update until more env steps than warm_up were stored (spitis/mrl)
 
 # directed goal proposers
 eps: 0.2                # probability of a training target as initial goal (directed, directed_prio)
