@@ -1,11 +1,12 @@
-"""recipes/her.py's entries for spitis/mrl's DDPG + HER settings: layer_norm, random_steps, warm_up."""
+"""recipes/her.py's entries for spitis/mrl's DDPG + HER settings: layer_norm, random_steps, warm_up, and the Fetch
+manipulation configs that use them (recipes/configs/her_fetch_push.yaml, her_fetch_pick_and_place.yaml)."""
 
 import pytest
 import torch
 from tensordict import TensorDict
 
 from dcg.config import ConfigError
-from tests.recipes.recipe_files import load, metrics
+from tests.recipes.recipe_files import RECIPES, load, metrics
 from tests.recipes.test_her_recipe import TINY
 
 
@@ -66,3 +67,19 @@ def test_multisync_refuses_random_steps(tmp_path):
     with pytest.raises(ConfigError, match="collector=multisync cannot run random_steps=10"):
         her.main([*argv, f"out={tmp_path / 'run'}"])
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize(
+    "config, env",
+    [("her_fetch_push.yaml", "FetchPush-v4"), ("her_fetch_pick_and_place.yaml", "FetchPickAndPlace-v4")],
+)
+def test_fetch_manipulation_configs_are_mrls(tmp_path, config, env):
+    """The entries of spitis/mrl's experiments/benchmarks/her.txt runs (best_slide_config, --num_envs 8, future_4)."""
+    pytest.importorskip("gymnasium_robotics")
+    cfg = load("her").load_her_config([f"config={RECIPES / 'configs' / config}", f"out={tmp_path}"])
+    assert (cfg["env"], cfg["goals"], cfg["n_envs"], cfg["updates"], cfg["batch_size"]) == (env, "env", 8, 200, 2000)
+    assert cfg["n_envs"] * 50 * cfg["cycles"] == 500_000 and cfg["n_envs"] * 50 / cfg["updates"] == 2
+    assert (cfg["hidden"], cfg["layer_norm"], cfg["activation"]) == ([512, 512, 512], True, "relu")
+    assert (cfg["noise_std"], cfg["random_prob"], cfg["random_steps"], cfg["warm_up"]) == (0.1, 0.2, 10000, 5000)
+    assert (cfg["action_l2"], cfg["gamma"], cfg["relabel"]) == (0.01, 0.98, {"strategy": "future", "k": 4})
+    assert cfg["polyak"] ** 10 == pytest.approx(0.95, abs=1e-4)
