@@ -3,7 +3,7 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: setup demo rollouts test test-slow lint pictures hand-pictures
+.PHONY: setup demo rollouts test test-slow lint docs pictures hand-pictures
 
 $(VENV)/.installed: pyproject.toml constraints.txt
 	python3 -m venv $(VENV)
@@ -29,6 +29,12 @@ test: setup
 
 test-slow: setup
 	$(PY) -m pytest -q -m slow
+
+# The API reference (Sphinx: autodoc and napoleon over the docstrings, the architecture page, a tutorial), warnings
+# as errors, into docs/_build/html.
+docs: setup
+	rm -rf docs/sphinx/_autosummary
+	$(PY) -m sphinx -W --keep-going -q -b html docs/sphinx docs/_build/html
 
 lint: setup
 	$(VENV)/bin/ruff check .

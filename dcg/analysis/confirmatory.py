@@ -54,7 +54,7 @@ def parse_seeds(text: str | int) -> list[int]:
 
 
 def read_preregistration(path: str | Path) -> dict[str, Any]:
-    """The plan of a pre-registration: its one ```` ```yaml ```` block, checked.
+    """The plan of a pre-registration: its one fenced YAML block (a line of three backticks and ``yaml``), checked.
 
     Raises:
         SystemExit: naming the file and what is wrong (no block or several, a stage or claim that does not fit).

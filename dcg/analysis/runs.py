@@ -500,8 +500,9 @@ def load_her_run(run_dir: str | Path) -> dict[str, Any]:
         run_dir (str or Path): the run folder.
 
     Returns:
-        ``{"env": the config's env, "config": dict, "initial_goals": list of float tensors [n_envs, goal_dim],
-        "discriminator": TargetDiscriminator or None, "targets": float tensor [m, goal_dim] or None}``.
+        dict: ``env`` (the config's env), ``config`` (a dict), ``initial_goals`` (a list of float tensors
+        ``[n_envs, goal_dim]``), ``discriminator`` (a TargetDiscriminator or ``None``) and ``targets`` (a float tensor
+        ``[m, goal_dim]`` or ``None``).
 
     Raises:
         FileNotFoundError: if ``config.yaml`` or ``initial_goals.pt`` is missing.

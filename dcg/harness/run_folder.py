@@ -421,7 +421,7 @@ class RunFolder:
 
         Keyword Args:
             buffer (ReplayBuffer, optional): dumped to ``checkpoint/buffer`` (``buffer.dumps``).
-            files (dict of str to object, optional): history files of the folder, ``torch.save``d first, so that a
+            files (dict of str to object, optional): history files of the folder, saved with ``torch.save`` first, so that a
                 resume finds every step up to the checkpoint's in them.
         """
         if self.step not in state:
