@@ -421,8 +421,8 @@ class RunFolder:
 
         Keyword Args:
             buffer (ReplayBuffer, optional): dumped to ``checkpoint/buffer`` (``buffer.dumps``).
-            files (dict of str to object, optional): history files of the folder, saved with ``torch.save`` first, so that a
-                resume finds every step up to the checkpoint's in them.
+            files (dict of str to object, optional): history files of the folder, saved with ``torch.save`` first,
+                so that a resume finds every step up to the checkpoint's in them.
         """
         if self.step not in state:
             raise KeyError(f"the checkpoint state must hold the run's step {self.step!r}.")
