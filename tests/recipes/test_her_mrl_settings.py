@@ -3,9 +3,9 @@ manipulation configs that use them (recipes/configs/her_fetch_push.yaml, her_fet
 
 import pytest
 import torch
-from dcg.harness.config import ConfigError
 from tensordict import TensorDict
 
+from dcg.harness.config import ConfigError
 from tests.recipes.recipe_files import RECIPES, load, metrics
 from tests.recipes.test_her_recipe import TINY
 
