@@ -43,8 +43,11 @@ from dcg.checkpoint import (
     write_folder_atomically,
 )
 from dcg.config import ConfigError
+from dcg.safe_folder import FULL_DISK, FolderLock, disk_full_error, folder_size, move_aside
 
-__all__ = ["RunFolder", "seed_process"]
+__all__ = ["LOCK_FILE", "RunFolder", "seed_process"]
+
+LOCK_FILE = ".lock"  # in the run folder while a process writes it (dcg.safe_folder.FolderLock)
 
 logger = logging.getLogger(__name__)
 
@@ -146,7 +149,9 @@ class RunFolder:
         self.state: dict[str, Any] | None = None
         self.resumed_from: Path | None = None
         self._newest: int | None = None  # the step of checkpoint_dir, once known
-        self._unreadable: list[Path] = []  # checkpoints newer than the one resumed from: replaced at the next save
+        self._unreadable: list[Path] = []  # checkpoints newer than the one resumed from: moved aside at the next save
+        self._problems: dict[Path, str] = {}  # why each of them could not be read
+        self._lock: FolderLock | None = None
         self._wandb = wandb
         self._wandb_mode = wandb_mode
         self._logger = None
@@ -159,9 +164,11 @@ class RunFolder:
 
         A new run gets its ``config.yaml`` and the header of ``metrics.csv`` (:meth:`create`); a resumed one has its
         checkpoint read (:meth:`resume`). Either way torch is then seeded with ``cfg["seed"]``
-        (:func:`seed_process`); a resumed run restores its own random state later, with :meth:`restore`. Nothing is
-        written before the checks: a new run's folder must not hold a checkpoint already (it would be lost), and a
-        resumed run must have a readable checkpoint short of its length.
+        (:func:`seed_process`); a resumed run restores its own random state later, with :meth:`restore`. The folder's
+        lock (:data:`LOCK_FILE`, :class:`~dcg.safe_folder.FolderLock`) is taken first, until :meth:`close`: a folder
+        that another live process writes is refused, and the lock of one that was killed is taken over (the log
+        says so). Nothing else is written before the checks: a new run's folder must not hold a checkpoint already
+        (it would be lost), and a resumed run must have a readable checkpoint short of its length.
 
         Args:
             cfg (dict): the recipe's config (:func:`dcg.config.load_config`), with ``out``, ``resume`` and ``seed``;
@@ -177,6 +184,7 @@ class RunFolder:
             the run folder.
 
         Raises:
+            FolderLockedError: if another live process writes the folder (a :class:`~dcg.config.ConfigError`).
             ConfigError: if a new run's folder holds a checkpoint, or a resumed run's checkpoint is at or past
                 ``cfg[length]``.
             CheckpointError: if no checkpoint of a resumed run can be read.
@@ -186,8 +194,8 @@ class RunFolder:
             >>> from dcg.run_folder import RunFolder
             >>> out = pathlib.Path(tempfile.mkdtemp()) / "run"
             >>> run = RunFolder.start({"out": str(out), "resume": None, "seed": 0}, ["cycle"], step="cycle")
-            >>> sorted(p.name for p in out.iterdir()), run.resumed, run.done
-            (['config.yaml', 'metrics.csv'], False, 0)
+            >>> sorted(p.name for p in out.iterdir()), run.resumed, run.done  # .lock: held until run.close()
+            (['.lock', 'config.yaml', 'metrics.csv'], False, 0)
         """
         run = cls(
             cfg["out"],
@@ -197,22 +205,30 @@ class RunFolder:
             wandb=bool(cfg.get("wandb", False)),
             wandb_mode=cfg.get("wandb_mode", "offline"),
         )
-        if cfg["resume"] is None:
-            existing = checkpoint_folders(run.path)
-            if existing:
-                raise ConfigError(
-                    f"out={run.path} holds the checkpoint of an earlier run ({existing[0].name}/): resume={run.path} "
-                    "continues it; to start over, delete that folder or pick another out="
-                )
-            run.create(cfg)
-        else:
-            run.load_checkpoint()
-            if length is not None and run.done >= cfg[length]:
-                raise ConfigError(
-                    f"{length}={cfg[length]}: the run in {run.path} is at {step} {run.done} already (its checkpoint "
-                    f"{run.resumed_from.name}/); pass {length}=<more than {run.done}> to extend it"
-                )
-            run.resume()
+        if run.path.is_dir() or cfg["resume"] is None:  # refused while another process writes the folder
+            run.path.mkdir(parents=True, exist_ok=True)
+            advice = "wait for it to end, or pick another out=" if cfg["resume"] is None else "wait for it to end"
+            run._lock = FolderLock(run.path / LOCK_FILE, f"out={run.path}", advice=advice).acquire()
+        try:
+            if cfg["resume"] is None:
+                existing = checkpoint_folders(run.path)
+                if existing:
+                    raise ConfigError(
+                        f"out={run.path} holds the checkpoint of an earlier run ({existing[0].name}/): "
+                        f"resume={run.path} continues it; to start over, delete that folder or pick another out="
+                    )
+                run.create(cfg)
+            else:
+                run.load_checkpoint()
+                if length is not None and run.done >= cfg[length]:
+                    raise ConfigError(
+                        f"{length}={cfg[length]}: the run in {run.path} is at {step} {run.done} already (its "
+                        f"checkpoint {run.resumed_from.name}/); pass {length}=<more than {run.done}> to extend it"
+                    )
+                run.resume()
+        except BaseException:  # refused: the folder is left as it was, its lock released
+            run.close()
+            raise
         seed_process(cfg["seed"])
         return run
 
@@ -234,7 +250,7 @@ class RunFolder:
         The checkpoints are tried newest first (:func:`dcg.checkpoint.checkpoint_folders`): ``state.pt`` must load
         with ``weights_only=True`` and hold the :attr:`step` count, and the buffer dump must pass
         :func:`dcg.checkpoint.check_dump`. When the newest fails, the log says why and which step the run restarts
-        from; the ones that failed are replaced at the next :meth:`save_checkpoint`.
+        from; the ones that failed are moved aside at the next :meth:`save_checkpoint`.
 
         Returns:
             the checkpointed state (:attr:`state`).
@@ -252,6 +268,7 @@ class RunFolder:
                 state = self._read_checkpoint(folder)
             except CheckpointError as error:
                 problems.append(str(error))
+                self._problems[folder] = str(error)
                 continue
             break
         else:
@@ -411,7 +428,8 @@ class RunFolder:
         """Writes the history ``files``, then ``checkpoint/`` with ``state.pt`` (and the buffer), each atomically.
 
         The previous ``checkpoint/`` becomes ``checkpoint.<step><n>/`` and only the newest :attr:`keep_checkpoints`
-        are kept (with ``1``, the previous one is deleted once the new one is in place).
+        are kept (with ``1``, the previous one is deleted once the new one is in place). Checkpoints that a resume
+        could not read are moved aside, to ``checkpoint.unreadable-<time>/``, never deleted (the log says so).
 
         Args:
             state (dict): what a resume needs (state dicts and counters: tensors and plain containers, which load
@@ -423,19 +441,48 @@ class RunFolder:
             buffer (ReplayBuffer, optional): dumped to ``checkpoint/buffer`` (``buffer.dumps``).
             files (dict of str to object, optional): history files of the folder, ``torch.save``d first, so that a
                 resume finds every step up to the checkpoint's in them.
+
+        Raises:
+            DiskFullError: if the disk is full (``ENOSPC``): the part written is removed, the previous checkpoint and
+                ``metrics.csv`` are left as they were, and the message names the folder and the space needed.
         """
         if self.step not in state:
             raise KeyError(f"the checkpoint state must hold the run's step {self.step!r}.")
-        for name, obj in (files or {}).items():
+        try:
+            self._save_checkpoint(state, buffer, files or {})
+        except OSError as error:
+            if error.errno not in FULL_DISK:
+                raise
+            tmp = self.checkpoint_dir.with_name("checkpoint.tmp")
+            need = max(folder_size(tmp), *(folder_size(f) for f in checkpoint_folders(self.path)[:1]), 1)
+            shutil.rmtree(tmp, ignore_errors=True)  # the part written: its space back
+            previous = (
+                f"the previous checkpoint ({self.step} {self._newest})" if self._newest is not None else "no checkpoint"
+            )
+            raise disk_full_error(
+                error,
+                self.path,
+                f"the checkpoint of {self.step} {state[self.step]}",
+                need,
+                f"{previous} and metrics.csv are intact: free some space, then resume={self.path} goes on from there",
+            ) from None
+
+    def _save_checkpoint(self, state: Mapping[str, Any], buffer: Any, files: Mapping[str, Any]) -> None:
+        for name, obj in files.items():
             write_file_atomically(self.path / name, lambda path, obj=obj: torch.save(obj, path))
-        for folder in self._unreadable:  # newer than the checkpoint resumed from, and not readable: superseded
+        for folder in self._unreadable:  # newer than the checkpoint resumed from, and not readable: kept aside
             if folder.exists():
-                logger.info("removing %s/, which could not be read", folder.name)
-                shutil.rmtree(folder)
+                aside = move_aside(folder, "unreadable")
+                logger.warning(
+                    "moved %s/ aside to %s/: it could not be read (%s); delete it once nobody needs it",
+                    folder.name,
+                    aside.name,
+                    self._problems.get(folder, "see above"),
+                )
         self._unreadable = []
 
         def write(folder: Path) -> None:
-            extra = {"history_files": sorted(files or {})}
+            extra = {"history_files": sorted(files)}
             if buffer is not None:
                 buffer.dumps(folder / "buffer")
                 extra["buffer_files"] = file_sizes(folder / "buffer")
@@ -459,11 +506,15 @@ class RunFolder:
             )
 
     def close(self) -> None:
-        """Ends the wandb run, if one is open (a no-op otherwise). wandb's service process writes the run's files on
-        its own time: they are complete once that process has exited (``wandb.teardown()``, or at Python's exit)."""
+        """Releases the folder's lock (:data:`LOCK_FILE`) and ends the wandb run, if one is open. wandb's service
+        process writes the run's files on its own time: they are complete once that process has exited
+        (``wandb.teardown()``, or at Python's exit)."""
         if self._logger is not None:
             self._logger.experiment.finish()
             self._logger = None
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({str(self.path)!r}, step={self.step!r}, done={self.done})"

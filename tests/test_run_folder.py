@@ -118,6 +118,7 @@ def test_an_interrupted_checkpoint_keeps_the_previous_one(tmp_path):
     assert torch.load(run.checkpoint_dir / "state.pt", weights_only=False)["cycle"] == 1
     assert run.load("history.pt") == [1, 2]  # written first: at least as long as the checkpoint needs
     run.save_checkpoint({"cycle": 2}, files={"history.pt": [1, 2]})  # the next one clears the leftover
+    run.close()  # its lock released
     assert sorted(p.name for p in run.path.iterdir()) == ["checkpoint", "config.yaml", "history.pt", "metrics.csv"]
 
 
@@ -159,7 +160,8 @@ def test_a_damaged_newest_checkpoint_falls_back_on_the_previous_one(tmp_path, ca
     for cycle in (1, 2):
         _save(run, cycle, buffer)
     state = run.checkpoint_dir / "state.pt"
-    state.write_bytes(state.read_bytes()[: state.stat().st_size // 2])  # a truncated copy
+    truncated = state.read_bytes()[: state.stat().st_size // 2]
+    state.write_bytes(truncated)  # a truncated copy
 
     with caplog.at_level(logging.WARNING, logger="dcg.run_folder"):
         again = RunFolder.start(cfg | {"resume": cfg["out"]}, COLUMNS, step="cycle")
@@ -169,8 +171,12 @@ def test_a_damaged_newest_checkpoint_falls_back_on_the_previous_one(tmp_path, ca
     buffer2 = TensorDictReplayBuffer(storage=LazyTensorStorage(10), batch_size=2)
     again.restore(buffer=buffer2)
     assert torch.equal(buffer2[:]["x"], torch.arange(4.0))
-    _save(again, 2, buffer2)  # the damaged checkpoint is replaced
-    assert _checkpoints(again) == ["checkpoint", "checkpoint.cycle1"]
+    with caplog.at_level(logging.WARNING, logger="dcg.run_folder"):
+        _save(again, 2, buffer2)  # the damaged checkpoint is replaced, and kept aside
+    (aside,) = [p for p in again.path.iterdir() if p.name.startswith("checkpoint.unreadable-")]
+    assert _checkpoints(again) == ["checkpoint", "checkpoint.cycle1", aside.name]
+    assert (aside / "state.pt").read_bytes() == truncated  # moved, not changed
+    assert f"moved checkpoint/ aside to {aside.name}/: it could not be read ({state} is truncated" in caplog.text
     assert RunFolder(again.path, COLUMNS, step="cycle").load_checkpoint()["cycle"] == 2
 
 
