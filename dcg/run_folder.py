@@ -43,7 +43,7 @@ from dcg.checkpoint import (
     write_folder_atomically,
 )
 from dcg.config import ConfigError
-from dcg.safe_folder import FULL_DISK, FolderLock, disk_full_error, folder_size, move_aside
+from dcg.safe_folder import FULL_DISK, FolderLock, check_space, disk_full_error, folder_size, move_aside
 
 __all__ = ["LOCK_FILE", "RunFolder", "seed_process"]
 
@@ -443,29 +443,38 @@ class RunFolder:
                 resume finds every step up to the checkpoint's in them.
 
         Raises:
-            DiskFullError: if the disk is full (``ENOSPC``): the part written is removed, the previous checkpoint and
-                ``metrics.csv`` are left as they were, and the message names the folder and the space needed.
+            DiskFullError: if the free space is under the size of the newest checkpoint (or, for the first, of the
+                buffer's storage), checked before anything is written, or the disk fills up (``ENOSPC``) during the
+                write: the part written is removed, the previous checkpoint and ``metrics.csv`` are left as they
+                were, and the message names the folder and the space needed.
         """
         if self.step not in state:
             raise KeyError(f"the checkpoint state must hold the run's step {self.step!r}.")
+        previous = (
+            f"the previous checkpoint ({self.step} {self._newest})" if self._newest is not None else "no checkpoint"
+        )
+        what = f"the checkpoint of {self.step} {state[self.step]}"
+        kept = f"{previous} and metrics.csv are intact: free some space, then resume={self.path} goes on from there"
+        check_space(self.path, self._checkpoint_size(buffer), what, kept)  # before a memmap meets a full disk
         try:
             self._save_checkpoint(state, buffer, files or {})
         except OSError as error:
             if error.errno not in FULL_DISK:
                 raise
             tmp = self.checkpoint_dir.with_name("checkpoint.tmp")
-            need = max(folder_size(tmp), *(folder_size(f) for f in checkpoint_folders(self.path)[:1]), 1)
+            need = max(folder_size(tmp), self._checkpoint_size(buffer), 1)
             shutil.rmtree(tmp, ignore_errors=True)  # the part written: its space back
-            previous = (
-                f"the previous checkpoint ({self.step} {self._newest})" if self._newest is not None else "no checkpoint"
-            )
-            raise disk_full_error(
-                error,
-                self.path,
-                f"the checkpoint of {self.step} {state[self.step]}",
-                need,
-                f"{previous} and metrics.csv are intact: free some space, then resume={self.path} goes on from there",
-            ) from None
+            raise disk_full_error(error, self.path, what, need, kept) from None
+
+    def _checkpoint_size(self, buffer: Any) -> int:
+        """About the bytes a checkpoint takes: the newest one's, else the replay buffer's storage (``0``: unknown)."""
+        folders = checkpoint_folders(self.path)
+        if folders:
+            return folder_size(folders[0])
+        try:
+            return int(buffer.storage._storage.bytes())  # a TensorDict storage of TorchRL: memmaps at full capacity
+        except Exception:  # no buffer, or another storage: not known before it is written
+            return 0
 
     def _save_checkpoint(self, state: Mapping[str, Any], buffer: Any, files: Mapping[str, Any]) -> None:
         for name, obj in files.items():

@@ -7,8 +7,8 @@ person may want is deleted.
   (the log says so): on the same host when its process no longer runs (or its id now names another process); on
   another host when the holder has not refreshed it (the holder touches it every :data:`HEARTBEAT_S` s) for
   :data:`STALE_S` s, as after that node was lost.
-* :func:`disk_full_error`: a write that hit a full disk (``ENOSPC``, ``EDQUOT``) as one line naming the folder, the
-  space needed and the space free.
+* :func:`check_space` and :func:`disk_full_error`: a write that would not fit, or that hit a full disk (``ENOSPC``,
+  ``EDQUOT``), as one line naming the folder, the space needed and the space free.
 * :func:`move_aside`: a folder renamed to ``<name>.<why>-<time>`` next to it, instead of deleted.
 """
 
@@ -30,7 +30,15 @@ from typing import Any
 from dcg.checkpoint import CheckpointError
 from dcg.config import ConfigError
 
-__all__ = ["FolderLock", "FolderLockedError", "DiskFullError", "disk_full_error", "folder_size", "move_aside"]
+__all__ = [
+    "DiskFullError",
+    "FolderLock",
+    "FolderLockedError",
+    "check_space",
+    "disk_full_error",
+    "folder_size",
+    "move_aside",
+]
 
 HEARTBEAT_S = 10.0  # how often a lock's holder refreshes it (its modification time)
 STALE_S = 60.0  # a lock from another host not refreshed for this long is stale
@@ -229,12 +237,17 @@ class FolderLock:
             time.sleep(every)
 
 
+def _used(stat: os.stat_result) -> int:
+    blocks = getattr(stat, "st_blocks", None)  # what the file takes on disk: a sparse one takes less than its size
+    return stat.st_size if blocks is None else min(stat.st_size, blocks * 512)
+
+
 def folder_size(path: str | Path) -> int:
-    """The bytes of the files under ``path`` (``0`` if it does not exist)."""
+    """The disk space that the files under ``path`` take, in bytes (``0`` if it does not exist)."""
     path = Path(path)
     if path.is_file():
-        return path.stat().st_size
-    return sum(p.stat().st_size for p in path.rglob("*") if p.is_file()) if path.is_dir() else 0
+        return _used(path.stat())
+    return sum(_used(p.stat()) for p in path.rglob("*") if p.is_file()) if path.is_dir() else 0
 
 
 def _size(n: float) -> str:
@@ -270,6 +283,24 @@ def disk_full_error(error: OSError, folder: str | Path, what: str, need: int, ke
         f"{kept}",
         error.errno,
     )
+
+
+def check_space(folder: str | Path, need: int, what: str, kept: str) -> None:
+    """Refuses a write of about ``need`` bytes to ``folder`` that the free space there cannot hold, before it starts.
+
+    A check first, since a full disk does not always answer with ``ENOSPC``: a memory-mapped file (a replay buffer's
+    storage) written on a full disk ends its process with a bus error (SIGBUS) instead.
+
+    Args:
+        folder (str or Path): the folder to write in.
+        need (int): about how many bytes the write takes.
+        what (str), kept (str): as for :func:`disk_full_error`.
+
+    Raises:
+        DiskFullError: if the free space is under ``need``.
+    """
+    if need > 0 and shutil.disk_usage(folder).free < need:
+        raise disk_full_error(OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)), folder, what, need, kept)
 
 
 def move_aside(folder: str | Path, why: str) -> Path:

@@ -158,6 +158,18 @@ def test_a_checkpoint_on_a_full_disk_fails_with_one_line_and_keeps_the_previous_
     again.close()
 
 
+def test_a_checkpoint_that_cannot_fit_is_refused_before_it_is_written(tmp_path, monkeypatch):
+    run = RunFolder.start(_cfg(tmp_path), COLUMNS, step="cycle")
+    run.save_checkpoint({"cycle": 1}, buffer=_buffer())
+    size, files = safe_folder.folder_size(run.checkpoint_dir), sorted(p.name for p in run.path.rglob("*"))
+    usage = safe_folder.shutil.disk_usage(tmp_path)
+    monkeypatch.setattr(safe_folder.shutil, "disk_usage", lambda path: usage._replace(free=size - 1))
+    with pytest.raises(DiskFullError, match=f"checkpoint of cycle 2 needs about {safe_folder._size(size)}, "):
+        run.save_checkpoint({"cycle": 2}, buffer=_buffer())
+    assert sorted(p.name for p in run.path.rglob("*")) == files  # nothing written
+    run.close()
+
+
 def test_a_full_disk_in_a_history_file_is_named_too(tmp_path, monkeypatch):
     run = RunFolder.start(_cfg(tmp_path), COLUMNS, step="cycle")
     run.save_checkpoint({"cycle": 1}, files={"history.pt": [0]})
