@@ -22,10 +22,18 @@ checkpoint is resumed (``resume=<out>``, from its newest readable checkpoint; th
 and those cycles run again), and any other one starts from the beginning. So an interrupted sweep (the driver killed
 or stopped with Ctrl-C, a trial's process killed, a node lost) run again with the same arguments resumes every
 unfinished run: nothing is lost past the last checkpoint, and no finished run is done again. Within a sweep, a run
-whose process fails or is killed is started again (resumed) up to ``retries`` times. The recipe process dies with
-its trial (Linux: ``PR_SET_PDEATHSIG``), so a killed sweep leaves no run going on alone. Tune's own checkpoints are
-not used: the recipe's checkpoint, in the run folder, holds everything a resume needs (the replay buffer too) and
-is written once, not copied.
+whose process fails or is killed, or whose node is lost, is started again (resumed, on any node) up to ``retries``
+times. The recipe process dies with its trial (Linux: ``PR_SET_PDEATHSIG``), so a killed sweep leaves no run going on
+alone. Tune's own checkpoints are not used: the recipe's checkpoint, in the run folder, holds everything a resume
+needs (the replay buffer too) and is written once, not copied.
+
+One writer per folder: a sweep holds ``<root>/.sweep.lock`` and each run's process its folder's ``.lock``
+(:class:`dcg.safe_folder.FolderLock`), so a second sweep on the same root, or a run started by hand in a folder that a
+trial writes, is refused with one line naming the holder. The lock of a process that was killed (or of a node that
+was lost, once it has not been refreshed for a minute) is taken over, with a warning. A trial whose run folder is
+still held waits for that lock to go stale (up to 80 s) before it starts the recipe. Nothing a person may want is
+deleted: a checkpoint that a resume cannot read is moved aside (``checkpoint.unreadable-<time>/``), and one that the
+disk cannot hold fails the run with one line naming the folder and the space needed, the previous one kept.
 
 The sweep's own arguments:
 
@@ -46,13 +54,17 @@ The sweep's own arguments:
   given). Every node needs the checkout and its ``.venv`` at the same path, and the sweep is started from that
   checkout (``config=`` files and a relative ``root`` are read from there on every node).
 * ``retries=1``: how many times a failed run is started again within the sweep.
-* ``report_every=60``: seconds between the sweep's lines on the running runs (runs done, each running run's latest
-  cycle and coverages); a line is printed for each run as it ends.
+* ``report_every=60``: seconds between the sweep's status lines: runs done / running / failed / retried, the
+  slowest running run's progress (``slowest crossgrid_targets_s3 at cycle 12 of 60``) and each running run's latest
+  cycle and coverages; a line is printed for each run as it ends, fails or is started again, and one at the end
+  (``sweep: 39 of 40 runs done (0 done before), 1 failed, 2 retries (crossgrid_l2_s4 x2), 1 not finished, in 3605
+  s``).
 * ``verbose=1``: Tune's own output: ``0`` none, ``1`` its status table every 30 s, ``2`` each result too.
 
 The sweep's arguments and every run's config are checked (``dcg.config``), and the address and the resources, before
-any folder is made or trial started: a bad one stops the sweep with one line, exit code 2. The exit code is 1 when a
-run is not finished at the end (it failed after its retries, or the sweep was stopped), else 0.
+any folder is made or trial started: a bad one stops the sweep with one line, exit code 2 (so does another sweep on
+the same root). The exit code is 1 when a run is not finished at the end (it failed after its retries, or the sweep
+was stopped), else 0.
 """
 
 import csv
@@ -76,13 +88,17 @@ from ray import tune
 
 from dcg.checkpoint import checkpoint_folders
 from dcg.config import GOALGAN_SCHEMA, HER_SCHEMA, Choice, ConfigError, Entry, Float, Int, load_config, run_main
+from dcg.run_folder import LOCK_FILE
 from dcg.runs import run_is_done
+from dcg.safe_folder import HEARTBEAT_S, STALE_S, FolderLock
 
 METHOD_KEY = {"her": "goals", "goalgan": "method"}  # the config entry that names the method, per recipe
 LENGTH_KEY = {"her": "cycles", "goalgan": "iterations"}  # the config entry (and metrics column) of the run length
 SCHEMA = {"her": HER_SCHEMA, "goalgan": GOALGAN_SCHEMA}
 POLL_S = 1.0  # how often a trial looks for new rows in its run's metrics.csv
 PR_SET_PDEATHSIG = 1  # prctl(2): the signal a process gets when the thread that started it ends
+SWEEP_LOCK = ".sweep.lock"  # in the sweep's root while a sweep runs there
+LOCK_WAIT_S = STALE_S + 2 * HEARTBEAT_S  # how long a trial waits for its run's lock (a lost node's run) to go stale
 
 logger = logging.getLogger("sweep")
 
@@ -108,12 +124,14 @@ class Run:
         start (tuple of str): the recipe's arguments for a run from the beginning.
         extra (tuple of str): the sweep's other ``key=value`` arguments, which a resume gets too.
         length (int or None): the run's length when the sweep sets it, else ``None`` (its ``config.yaml``'s).
+        total (int): the run's length either way (cycles, iterations), for the sweep's lines.
     """
 
     out: str
     start: tuple[str, ...]
     extra: tuple[str, ...]
     length: int | None
+    total: int = 0
 
     @property
     def name(self) -> str:
@@ -209,6 +227,12 @@ def run_trial(config: dict[str, Any], sweep: Sweep) -> None:
         return
     tail = MetricsTail(out / "metrics.csv")
     out.mkdir(parents=True, exist_ok=True)
+    lock = FolderLock(out / LOCK_FILE, f"out={out}")
+    holder = lock.holder()
+    if holder is not None and lock.stale(holder) is None:  # a process still writes it: one on a lost node, say
+        with (out / "log.txt").open("a") as log:
+            log.write(f"sweep: {lock.path} is held ({holder}); waiting up to {LOCK_WAIT_S:.0f} s for it to go\n")
+        lock.wait(LOCK_WAIT_S)  # the recipe refuses a folder still held, with one line in log.txt
     die_with_trial = None
     if sys.platform.startswith("linux"):
         prctl = ctypes.CDLL(None).prctl
@@ -231,7 +255,11 @@ def run_trial(config: dict[str, Any], sweep: Sweep) -> None:
         if proc.returncode is not None:
             break
     if proc.returncode != 0:
-        raise RuntimeError(f"{run.out}: the recipe exited with code {proc.returncode}; its output: {out / 'log.txt'}")
+        lines = (out / "log.txt").read_text(errors="replace").strip().splitlines()
+        last = f" ({lines[-1].strip()})" if lines else ""
+        raise RuntimeError(
+            f"{run.out}: the recipe exited with code {proc.returncode}{last}; its output: {out / 'log.txt'}"
+        )
 
 
 def _trial_name(trial: Any) -> str:
@@ -249,18 +277,31 @@ def describe(name: str, result: dict[str, Any] | None) -> str:
 
 
 class SweepLines(tune.Callback):
-    """The sweep's own lines: one per run as it ends, and every ``report_every`` s the running runs' latest results.
+    """The sweep's own lines: one per run as it ends (or fails, or is started again), and every ``report_every`` s
+    the counts (runs done, running, failed, retried), the slowest running run's progress and each running run's
+    latest result.
 
     Args:
-        outs (dict of str to str): each run's folder, by run name.
+        runs (dict of str to Run): the runs, by name.
         report_every (float): seconds between the lines on the running runs.
+
+    Attributes:
+        done (list of str), failed (list of str): the runs that ended so, by name.
+        retries (dict of str to int): how many times each run was started again.
     """
 
-    def __init__(self, outs: dict[str, str], report_every: float) -> None:
-        self.outs, self.report_every = outs, report_every
-        self.finished, self.failed, self.last_report = 0, 0, time.time()
+    def __init__(self, runs: dict[str, Run], report_every: float) -> None:
+        self.runs, self.report_every = runs, report_every
+        self.done: list[str] = []
+        self.failed: list[str] = []
+        self.retries: dict[str, int] = {}
+        self.last_report = time.time()
         self.started: dict[str, float] = {}
         self.latest: dict[str, dict[str, Any]] = {}
+
+    @property
+    def finished(self) -> int:
+        return len(self.done) + len(self.failed)
 
     def on_trial_start(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
         self.started.setdefault(trial.config["run"], time.time())
@@ -270,27 +311,48 @@ class SweepLines(tune.Callback):
 
     def _ended(self, trial: Any, status: str) -> None:
         name = trial.config["run"]
-        self.finished += 1
         seconds = time.time() - self.started.get(name, time.time())
-        print(f"[{self.finished}/{len(self.outs)}] {self.outs[name]}: {status} in {seconds:.0f} s", flush=True)
+        print(f"[{self.finished}/{len(self.runs)}] {self.runs[name].out}: {status} in {seconds:.0f} s", flush=True)
 
     def on_trial_complete(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
+        self.done.append(trial.config["run"])
         self._ended(trial, "done")
 
     def on_trial_error(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
-        self.failed += 1
-        self._ended(trial, f"FAILED, see {Path(self.outs[trial.config['run']]) / 'log.txt'}")
+        self.failed.append(trial.config["run"])
+        self._ended(trial, f"FAILED, see {Path(self.runs[trial.config['run']].out) / 'log.txt'}")
 
     def on_trial_recover(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
         name = trial.config["run"]
-        print(f"{self.outs[name]}: failed, started again (it resumes from its checkpoint)", flush=True)
+        self.retries[name] = self.retries.get(name, 0) + 1
+        print(f"{self.runs[name].out}: failed, started again (it resumes from its checkpoint)", flush=True)
+
+    def progress(self, name: str) -> float:
+        """A run's share done, from its latest result (``0`` before the first)."""
+        result, total = self.latest.get(name) or {}, self.runs[name].total
+        step = result.get("cycle", result.get("iteration", 0))
+        return step / total if total and isinstance(step, int) else 0.0
+
+    def status(self, running: list[str]) -> str:
+        """The counts, the slowest of the ``running`` runs and each one's latest result, in one line."""
+        counts = (
+            f"[{self.finished}/{len(self.runs)}] {len(self.done)} done, {len(running)} running, {len(self.failed)} "
+            f"failed, {len(self.retries)} retried"
+        )
+        if not running:
+            return counts
+        slowest = min(running, key=self.progress)
+        result = self.latest.get(slowest) or {}
+        step = "cycle" if "cycle" in result or "iteration" not in result else "iteration"
+        at = f"{step} {result.get(step, 0)} of {self.runs[slowest].total or '?'}"
+        lines = "; ".join(describe(name, self.latest.get(name)) for name in running)
+        return f"{counts}; slowest {slowest} at {at}; running: {lines}"
 
     def on_step_end(self, iteration: int, trials: list, **info: Any) -> None:
         running = [t.config["run"] for t in trials if t.status == "RUNNING"]
         if running and time.time() - self.last_report >= self.report_every:
             self.last_report = time.time()
-            lines = "; ".join(describe(name, self.latest.get(name)) for name in running)
-            print(f"[{self.finished}/{len(self.outs)}] running: {lines}", flush=True)
+            print(self.status(running), flush=True)
 
 
 def _option(args: dict[str, str], key: str, entry: Entry, default: Any) -> Any:
@@ -451,7 +513,7 @@ def plan_runs(options: Options) -> tuple[dict[str, Run], int]:
             if run_is_done(out, length, length_key):
                 done += 1
                 continue
-            runs[out.name] = Run(out=str(out), start=start, extra=extra, length=length)
+            runs[out.name] = Run(out=str(out), start=start, extra=extra, length=length, total=cfg[length_key])
     return runs, done
 
 
@@ -479,8 +541,12 @@ def start_ray(options: Options) -> None:
         )
 
 
-def tune_runs(options: Options, runs: dict[str, Run]) -> None:
-    """Runs ``runs`` as Tune trials, one per run, to their end (or the sweep's interruption)."""
+def tune_runs(options: Options, runs: dict[str, Run]) -> SweepLines:
+    """Runs ``runs`` as Tune trials, one per run, to their end (or the sweep's interruption).
+
+    Returns:
+        the sweep's lines (:class:`SweepLines`), with the runs done, failed and retried.
+    """
     sweep = Sweep(
         recipe=str(Path(__file__).resolve().parent / f"{options.recipe}.py"),
         cwd=os.getcwd(),
@@ -488,6 +554,7 @@ def tune_runs(options: Options, runs: dict[str, Run]) -> None:
         runs=runs,
     )
     storage = Path(options.storage).absolute() if options.storage is not None else options.root.absolute()
+    lines = SweepLines(runs, options.report_every)
     tuner = tune.Tuner(
         tune.with_resources(tune.with_parameters(run_trial, sweep=sweep), {"cpu": options.cpus, "gpu": options.gpus}),
         param_space={"run": tune.grid_search(list(runs))},
@@ -501,25 +568,62 @@ def tune_runs(options: Options, runs: dict[str, Run]) -> None:
             name=f"sweep-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}",
             storage_path=str(storage / "_tune"),
             failure_config=tune.FailureConfig(max_failures=options.retries),
-            callbacks=[SweepLines({key: run.out for key, run in runs.items()}, options.report_every)],
+            callbacks=[lines],
             verbose=options.verbose,
         ),
     )
     tuner.fit()
+    return lines
+
+
+def root_lock(root: Path) -> FolderLock:
+    """The sweep's lock on ``root`` (:data:`SWEEP_LOCK`), not taken yet; refused now if another sweep holds it.
+
+    :meth:`~dcg.safe_folder.FolderLock.acquire` takes it (and the lock of a sweep that was killed over, with a
+    warning); this checks first, before anything is written or Ray started.
+
+    Raises:
+        FolderLockedError: if another sweep runs on ``root`` now (a :class:`~dcg.config.ConfigError`).
+    """
+    advice = "wait for it to end (it skips or resumes every run of it), or pick another root="
+    lock = FolderLock(root / SWEEP_LOCK, f"root={root}", advice=advice)
+    holder = lock.holder()
+    if holder is not None and lock.stale(holder) is None:
+        lock.acquire()  # refused, with the holder named
+    return lock
+
+
+def summary(lines: SweepLines, runs: dict[str, Run], done_before: int, unfinished: list[str], seconds: float) -> str:
+    """The sweep's last line: what became of its runs, and how long it took."""
+    retried = ", ".join(f"{name} x{n}" if n > 1 else name for name, n in lines.retries.items())
+    text = (
+        f"sweep: {len(runs) - len(unfinished)} of {len(runs)} runs done ({done_before} done before), "
+        f"{len(lines.failed)} failed, {sum(lines.retries.values())} retries"
+    )
+    text += f" ({retried})" if retried else ""
+    return text + f", {len(unfinished)} not finished, in {seconds:.0f} s"
 
 
 def main(argv: list[str]) -> None:
+    began = time.time()
     options = parse_options(argv)
     runs, done = plan_runs(options)
     if not runs:
         print(f"0 runs to do ({done} already done)", flush=True)
         return
+    lock = root_lock(options.root)
     start_ray(options)
-    print(f"{len(runs)} runs to do ({done} already done)", flush=True)
-    tune_runs(options, runs)
-    ray.shutdown()
+    options.root.mkdir(parents=True, exist_ok=True)
+    try:
+        lock.acquire()
+        print(f"{len(runs)} runs to do ({done} already done)", flush=True)
+        lines = tune_runs(options, runs)
+    finally:
+        ray.shutdown()
+        lock.release()
     length_key = LENGTH_KEY[options.recipe]
     unfinished = [run.out for run in runs.values() if not run_is_done(Path(run.out), run.length, length_key)]
+    print(summary(lines, runs, done, [Path(out).name for out in unfinished], time.time() - began), flush=True)
     if unfinished:  # failed after its retries, or the sweep was stopped (Ctrl-C)
         print(f"{len(unfinished)} runs not finished ({', '.join(unfinished)}): the same command resumes them")
         sys.exit(1)

@@ -4,13 +4,14 @@ driver are killed, run again, ends with the same files as an uninterrupted one; 
 and exit code 2 before any trial starts."""
 
 import csv
+import datetime
 import json
 import os
 import shutil
-import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -25,6 +26,7 @@ SETTINGS = [f"cycles={CYCLES}", *(t for t in TINY if not t.startswith("progress"
 GRID = ["env=crossgrid", "goals=directed,targets", "jobs=2", "cpus=1", "verbose=0", *SETTINGS]  # Ray gets 2 CPUs
 NOT_COMPARED = {"wall_s"}  # the only column that may differ between two runs of a seed
 SWEEP = load("sweep")
+FAULTS = Path(__file__).parent / "faults"  # a sitecustomize that fails a recipe run at a chosen cycle
 
 
 def _sweep(*args, **kwargs) -> subprocess.Popen:
@@ -155,16 +157,7 @@ def _pids_of(path: Path) -> list[int]:
     return pids
 
 
-def _cycle(run: Path) -> int:
-    """The last cycle in a run's metrics.csv, 0 before the first."""
-    try:
-        rows = list(csv.DictReader((run / "metrics.csv").open()))
-        return int(rows[-1]["cycle"]) if rows else 0
-    except (FileNotFoundError, KeyError, ValueError):
-        return 0
-
-
-def _wait(what, timeout: float = 300, every: float = 0.05):
+def _wait(what, timeout: float = 300, every: float = 0.2):
     end = time.time() + timeout
     while time.time() < end:
         value = what()
@@ -174,37 +167,150 @@ def _wait(what, timeout: float = 300, every: float = 0.05):
     raise AssertionError(f"timed out waiting for {what.__doc__ or what}")
 
 
+def faults(monkeypatch, *faults: dict) -> None:
+    """Sets up ``faults`` (see ``tests/recipes/faults/sitecustomize.py``) for every process started from now on: a
+    recipe run fails or pauses at the cycle chosen, once, instead of the test racing it."""
+    path = [str(FAULTS), *filter(None, [os.environ.get("PYTHONPATH")])]
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(path))
+    monkeypatch.setenv("DCG_TEST_FAULTS", json.dumps([{k: str(v) for k, v in f.items()} for f in faults]))
+
+
+def _marker(path: Path) -> dict | None:
+    """A fault's marker, once written: the process id and run folder of the recipe process it stopped."""
+    try:
+        return json.loads(path.read_text())
+    except (FileNotFoundError, ValueError):
+        return None
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc; the recipe dies with its trial on Linux")
-def test_a_killed_sweep_resumes_and_ends_with_the_files_of_an_uninterrupted_one(straight, tmp_path):
+def test_a_killed_sweep_resumes_and_ends_with_the_files_of_an_uninterrupted_one(straight, tmp_path, monkeypatch):
     root, _ = straight
     killed = tmp_path / "runs"
     first, second = killed / "crossgrid_directed_s0", killed / "crossgrid_targets_s0"
+    # the first run's process killed after cycle 3, between its checkpoints of cycles 2 and 4: Tune starts the trial
+    # again and it resumes; the second run paused after cycle 5 (checkpoint 4), where the driver is killed
+    kill, pause = tmp_path / "killed.json", tmp_path / "paused.json"
+    faults(
+        monkeypatch,
+        {"runs": first, "at": 3, "action": "kill", "marker": kill},
+        {"runs": second, "at": 5, "action": "pause", "marker": pause},
+    )
     sweep = _sweep(*GRID, "seeds=0", f"root={killed}", "report_every=1")
     try:
-        # a trial's process killed between two checkpoints: Tune starts the trial again and it resumes
-        _wait(lambda: (first / "checkpoint").is_dir() and 2 <= _cycle(first) < CYCLES - 2 and _pids_of(first))
-        for pid in _pids_of(first):
-            os.kill(pid, signal.SIGKILL)
-        # then the driver killed while a run is between two checkpoints
-        _wait(lambda: "resumed" in (first / "log.txt").read_text())
-        _wait(lambda: any((r / "checkpoint").is_dir() and 2 <= _cycle(r) < CYCLES - 1 for r in (first, second)))
+        _wait(lambda: _marker(pause) and "resumed" in (first / "log.txt").read_text())
         sweep.kill()
         sweep.wait()
     finally:
         if sweep.poll() is None:
             sweep.kill()
     printed = sweep.stdout.read()
+    assert _marker(kill)["run"] == str(first) and _marker(pause)["run"] == str(second)
     assert "crossgrid_directed_s0: failed, started again" in printed, printed
     _wait(lambda: not _pids_of(killed), timeout=60)  # no run goes on without its trial
+    assert (killed / SWEEP.SWEEP_LOCK).exists()  # the killed sweep's lock, left behind
     done = [r for r in (first, second) if SWEEP.run_is_done(r, CYCLES)]
-    resumable = [r for r in (first, second) if r not in done and (r / "checkpoint").is_dir()]
-    assert len(done) < 2 and resumable, "the sweep ended before it was killed"
-    resumed = {r: (r / "log.txt").read_text().count("resumed ") for r in resumable}
-    again = _finish(_sweep(*GRID, "seeds=0", f"root={killed}"))
-    assert f"{2 - len(done)} runs to do ({len(done)} already done)" in again  # the finished one is not run again
-    assert all((r / "log.txt").read_text().count("resumed ") == resumed[r] + 1 for r in resumable)  # from a checkpoint
+    assert second not in done and _cycle(second) == 5 and SWEEP.run_is_done(second, 4)  # checkpoint 4, row 5
+    resumed = {r: (r / "log.txt").read_text().count("resumed ") for r in (first, second) if r not in done}
+    again = _sweep(*GRID, "seeds=0", f"root={killed}")
+    out = _finish(again)
+    assert f"{2 - len(done)} runs to do ({len(done)} already done)" in out  # the finished one is not run again
+    assert "took over the stale lock" in out and f"process {sweep.pid} no longer runs" in out  # the killed sweep's
+    assert all((r / "log.txt").read_text().count("resumed ") == n + 1 for r, n in resumed.items())  # checkpoints
+    assert f"sweep: {2 - len(done)} of {2 - len(done)} runs done ({len(done)} done before), 0 failed" in out
+    assert not (killed / SWEEP.SWEEP_LOCK).exists()
     for run in (first, second):
         assert_same_run(run, root / run.name)
+
+
+def _cycle(run: Path) -> int:
+    """The last cycle in a run's metrics.csv, 0 before the first."""
+    try:
+        rows = list(csv.DictReader((run / "metrics.csv").open()))
+        return int(rows[-1]["cycle"]) if rows else 0
+    except (FileNotFoundError, KeyError, ValueError):
+        return 0
+
+
+def _node_of(pid: int, nodes: list) -> object | None:
+    """The node (of ``nodes``, ``ray.cluster_utils`` nodes) whose raylet started process ``pid``, or its parent's."""
+    raylets = {node.all_processes["raylet"][0].process.pid: node for node in nodes}
+    while pid > 1:
+        if pid in raylets:
+            return raylets[pid]
+        try:
+            pid = int(Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[1])  # its parent
+        except (OSError, ValueError):
+            return None
+    return None
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc to find the node of a run")
+def test_a_sweep_on_three_nodes_loses_one_and_ends_with_every_run_as_a_straight_one(straight, tmp_path, monkeypatch):
+    """A head (no CPUs: it runs no trial) and two worker nodes of one CPU each, started as separate raylets on this
+    machine by Ray's own ``Cluster``; the sweep joins it (``address=``) with ``storage=`` a folder they all see. The
+    first run to reach cycle 3 pauses there (checkpoint 2), and its node is removed: its trial fails, Tune starts it
+    again on the node left, and it resumes from its checkpoint in the shared folder."""
+    from ray.cluster_utils import Cluster
+
+    root, _ = straight
+    ray_tmp = Path(tempfile.mkdtemp(prefix="dcgray", dir="/tmp"))  # short (Ray's socket paths), and its own:
+    (ray_tmp / "ray").mkdir()  # Ray's address file goes there, so no other Ray on this machine finds this cluster
+    monkeypatch.setenv("RAY_TMPDIR", str(ray_tmp))
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    pause = tmp_path / "paused.json"
+    faults(monkeypatch, {"runs": shared / "runs", "at": 3, "action": "pause", "marker": pause})
+    ports = ("dashboard_port", "dashboard_agent_listen_port", "runtime_env_agent_port", "metrics_export_port")
+    ports += ("metrics_agent_port",)  # all free ones: another Ray on this machine keeps its own
+    began = time.time()
+    cluster = Cluster(
+        initialize_head=True,
+        head_node_args={"num_cpus": 0, "temp_dir": str(ray_tmp / "ray"), "include_dashboard": False}
+        | {port: _free_port() for port in ports},
+    )
+    try:
+        workers = [cluster.add_node(num_cpus=1, temp_dir=str(ray_tmp / "ray")) for _ in range(2)]
+        up = time.time() - began
+        sweep = _sweep(
+            f"address={cluster.address}", f"storage={shared}", "root=runs", *GRID, "seeds=0-1", "report_every=1"
+        )
+        try:
+            paused = _wait(lambda: _marker(pause))
+            node = _node_of(paused["pid"], workers)
+            assert node is not None, "the paused run is not on a worker node"
+            lost = time.time()
+            cluster.remove_node(node)
+            _wait(lambda: not Path(f"/proc/{paused['pid']}").exists(), timeout=60)  # its run died with it
+            out = _finish(sweep)
+        finally:
+            if sweep.poll() is None:
+                sweep.kill()
+        ended = time.time()
+    finally:
+        cluster.shutdown()
+        shutil.rmtree(ray_tmp, ignore_errors=True)
+    lost_run = Path(paused["run"])
+    assert "4 runs to do (0 already done)" in out
+    assert out.count("failed, started again") == 1 and f"{lost_run}: failed, started again" in out, out
+    assert f"sweep: 4 of 4 runs done (0 done before), 0 failed, 1 retries ({lost_run.name})" in out, out
+    log = (lost_run / "log.txt").read_text()
+    assert log.count("resumed ") == 1 and f"resumed {lost_run} at cycle 2 (checkpoint/)" in log  # its own checkpoint
+    (line,) = [line for line in log.splitlines() if "resumed " in line]
+    resumed = datetime.datetime.strptime(line[:19], "%Y-%m-%d %H:%M:%S").timestamp()  # the log's local time
+    for method in ("directed", "targets"):
+        for seed in (0, 1):
+            name = f"crossgrid_{method}_s{seed}"
+            assert_same_run(
+                shared / "runs" / name, root / name
+            )  # every metrics.csv (and checkpoint) as a straight run's
+    assert len(list((shared / "_tune").glob("sweep-*/crossgrid_*"))) == 4  # Tune's folder in the shared one too
+    print(
+        f"\ncluster of 3 nodes up in {up:.1f} s; sweep of 4 runs {ended - began - up:.1f} s; node lost "
+        f"{lost - began - up:.1f} s in, its run resumed on another node {resumed - lost:.0f} s later (cycle 2), "
+        f"{ended - lost:.1f} s from the loss to the end; 1 trial retried ({lost_run.name})"
+    )
 
 
 def test_a_run_is_done_once_its_last_checkpoint_is_written(tmp_path):
@@ -262,3 +368,49 @@ def test_the_sweep_checks_its_ray_arguments_before_making_a_folder(tmp_path):
         with pytest.raises(SystemExit, match=match):
             sweep.main([*args, f"root={root}"])
     assert not root.exists()
+
+
+def test_a_second_sweep_on_the_same_root_is_refused_with_one_line(tmp_path):
+    root = tmp_path / "runs"
+    root.mkdir()
+    hold = "import sys, time; from dcg.safe_folder import FolderLock; FolderLock(sys.argv[1], 'x').acquire(); "
+    holder = subprocess.Popen(
+        [sys.executable, "-c", hold + "print('held', flush=True); time.sleep(600)", str(root / SWEEP.SWEEP_LOCK)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline() == "held\n"
+        done = subprocess.run(
+            [sys.executable, str(RECIPES / "sweep.py"), *GRID, "seeds=0", f"root={root}"],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            cwd=RECIPES.parent,
+        )
+    finally:
+        holder.kill()
+        holder.wait()
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stdout + done.stderr
+    line = done.stderr.strip().splitlines()[-1]
+    assert line.startswith(f"sweep.py: error: root={root}: another process writes there: process {holder.pid} on ")
+    assert line.endswith("wait for it to end (it skips or resumes every run of it), or pick another root=")
+    assert done.stdout == "" and sorted(p.name for p in root.iterdir()) == [SWEEP.SWEEP_LOCK]  # nothing started
+
+
+def test_the_status_line_counts_the_runs_and_names_the_slowest():
+    runs = {n: SWEEP.Run(out=f"root/{n}", start=(), extra=(), length=None, total=10) for n in "abcd"}
+    lines = SWEEP.SweepLines(runs, report_every=60)
+    lines.done, lines.failed, lines.retries = ["a"], ["d"], {"b": 2}
+    lines.latest = {
+        "b": {"coverage_target": 0.5, "coverage_space": 0.25, "cycle": 7},
+        "c": {"coverage_target": 0.1, "coverage_space": 0.2, "cycle": 3},
+    }
+    assert lines.status(["b", "c"]) == (
+        "[2/4] 1 done, 2 running, 1 failed, 1 retried; slowest c at cycle 3 of 10; running: b cycle 7 (target 0.50, "
+        "space 0.25); c cycle 3 (target 0.10, space 0.20)"
+    )
+    assert lines.status([]) == "[2/4] 1 done, 0 running, 1 failed, 1 retried"
+    assert SWEEP.summary(lines, runs, 5, ["d"], 12.3) == (
+        "sweep: 3 of 4 runs done (5 done before), 1 failed, 2 retries (b x2), 1 not finished, in 12 s"
+    )
