@@ -20,6 +20,7 @@ import shutil
 import sys
 from pathlib import Path
 
+from dcg.run_folder import LOCK_FILE
 from dcg.runs import run_is_done
 
 
@@ -56,7 +57,7 @@ def main(argv: list[str]) -> list[Path]:
     for run in runs:
         target = out / run.relative_to(root)
         target.mkdir(parents=True, exist_ok=True)
-        for file in sorted(p for p in run.iterdir() if p.is_file()):
+        for file in sorted(p for p in run.iterdir() if p.is_file() and p.name != LOCK_FILE):  # not a writer's lock
             if file.stat().st_size > max_bytes:
                 print(f"left out {file} ({file.stat().st_size / 2**20:.1f} MB > max_mb)")
                 continue
