@@ -3,7 +3,8 @@ JSON list of ``{"runs": <folder>, "at": <cycle>, "action": "kill" | "pause", "ma
 (``recipes/her.py``) whose run folder is ``runs`` or under it, right after writing the metrics row of cycle ``at``,
 creates ``marker`` (holding its process id and run folder) and then kills itself (SIGKILL) or sleeps until it is
 killed. Each fault happens once: a process that finds its marker made already (a resumed run) goes on. Every other
-process, and every process without ``DCG_TEST_FAULTS``, is left alone.
+process, and every process without ``DCG_TEST_FAULTS``, is left alone (but for this folder's processes it stands in
+for any other ``sitecustomize`` module: the sweep tests need none).
 """
 
 import json
