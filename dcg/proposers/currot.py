@@ -148,7 +148,7 @@ class CURROTProposer(GoalProposer):
         >>> done = torch.ones(4, 1, 1, dtype=torch.bool)
         >>> batch = TensorDict({"desired_goal": proposer.propose(4).unsqueeze(1), ("next", "done"): done,
         ...                     ("next", "success"): done}, batch_size=[4, 1])
-        >>> proposer.observe(batch)  # 4 successful episodes: one update, towards the target
+        >>> _ = proposer.observe(batch)  # 4 successful episodes: one update, towards the target
         >>> proposer.updates, bool(proposer.particles[:, 0].mean() > 0)
         (1, True)
     """

@@ -126,7 +126,7 @@ class MEGAProposer(GoalProposer):
         >>> achieved = torch.stack([x, torch.zeros(50)], -1).reshape(1, 50, 2)
         >>> done = torch.zeros(1, 50, 1, dtype=torch.bool)
         >>> done[0, -1] = True
-        >>> proposer.observe(TensorDict(
+        >>> _ = proposer.observe(TensorDict(
         ...     {("next", "achieved_goal"): achieved, ("next", "success"): ~done, ("next", "done"): done},
         ...     batch_size=[1, 50],
         ... ))

@@ -45,7 +45,7 @@ class NearestAchievedGoalProposer(GoalProposer):
         >>> proposer.propose(1).tolist()  # nothing observed yet: the targets
         [[1.0, 0.0]]
         >>> achieved = torch.tensor([[[0.0, 0.0], [0.5, 0.1], [-0.5, 0.0]]])  # [n_envs=1, T=3, 2]
-        >>> proposer.observe(TensorDict({("next", "achieved_goal"): achieved}, [1, 3]))
+        >>> _ = proposer.observe(TensorDict({("next", "achieved_goal"): achieved}, [1, 3]))
         >>> proposer.propose(2).tolist()
         [[0.5, 0.10000000149011612], [0.5, 0.10000000149011612]]
     """

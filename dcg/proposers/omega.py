@@ -81,7 +81,7 @@ class OMEGAProposer(MEGAProposer):
         >>> achieved = (torch.arange(50.0) / 200).reshape(1, 50, 1).expand(1, 50, 2) * torch.tensor([1.0, 0.0])
         >>> done = torch.zeros(1, 50, 1, dtype=torch.bool)
         >>> done[0, -1] = True
-        >>> proposer.observe(TensorDict(
+        >>> _ = proposer.observe(TensorDict(
         ...     {("next", "achieved_goal"): achieved, ("next", "success"): done, ("next", "done"): done},
         ...     batch_size=[1, 50],
         ... ))

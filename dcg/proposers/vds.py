@@ -132,7 +132,7 @@ class VDSProposer(GoalProposer):
         ...     ("next", "observation"): torch.randn(2, 5, 4), ("next", "reward"): -torch.ones(2, 5, 1),
         ...     ("next", "terminated"): torch.zeros(2, 5, 1, dtype=torch.bool),
         ... }, batch_size=[2, 5])
-        >>> proposer.observe(batch)  # stores 10 transitions and trains the ensemble two steps
+        >>> _ = proposer.observe(batch)  # stores 10 transitions and trains the ensemble two steps
         >>> len(proposer.transitions), proposer.last_loss >= 0
         (10, True)
     """

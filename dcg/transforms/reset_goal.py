@@ -12,7 +12,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey, unravel_key
 from torchrl.data import Categorical, Composite, TensorSpec
-from torchrl.envs import Compose, GymWrapper, Transform
+from torchrl.envs import Compose, DTypeCastTransform, GymWrapper, Transform
 
 from dcg._compat import reset_mask, transform_holder
 from dcg.proposers.proposer import GoalProposer
@@ -258,13 +258,17 @@ class ResetGoal(Transform):
     # -- wiring checks --------------------------------------------------------------------------------------------
     def _check_order(self) -> None:
         """Refuse a transform that reads the goal and runs before this one in the same ``Compose``: at every reset
-        it would see the base env's own goal, not the proposer's."""
+        it would see the base env's own goal, not the proposer's. A dtype cast (``DoubleToFloat``: a gymnasium
+        env's float64 goal) is allowed: this transform writes its goals in the dtype it finds, so the cast changes
+        nothing of them."""
         holder = transform_holder(self)
         if not isinstance(holder, Compose):
             return
         for transform in holder.transforms:
             if transform is self:
                 return
+            if isinstance(transform, DTypeCastTransform):
+                continue
             reads = [unravel_key(k) for k in (getattr(transform, "in_keys", None) or [])]
             if self.goal_key in reads:
                 name = type(transform).__name__

@@ -76,7 +76,7 @@ def test_goalgan_resume_continues_exactly(tmp_path, method):
 
 def test_goalgan_rejects_bad_overrides(tmp_path):
     goalgan = load("goalgan")
-    with pytest.raises(SystemExit, match=r"method='nope': expected one of \('goalgan', 'directed_goalgan'"):
+    with pytest.raises(SystemExit, match=r"method='nope': expected one of \('targets', 'goalgan', 'directed_goalgan'"):
         goalgan.main(["method=nope", f"out={tmp_path}"])
     with pytest.raises(SystemExit, match="method=goalgan needs a grid env"):
         goalgan.main(["env=dcg/HandReachThumbsUp-v0", f"out={tmp_path}"])

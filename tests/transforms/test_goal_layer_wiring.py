@@ -84,6 +84,17 @@ def test_a_goal_reader_before_reset_goal_is_refused_with_the_order_to_use():
         TransformedEnv(CrossGrid(batch_size=2), Compose(cat(), reset_goal))
 
 
+def test_a_dtype_cast_of_the_goal_before_reset_goal_is_allowed():
+    """A cast before ResetGoal (DoubleToFloat on a gymnasium env's float64 goal): ResetGoal writes in the dtype it
+    finds, so the cast changes nothing of its goals."""
+    from torchrl.envs import DTypeCastTransform
+
+    proposer = UniformGoalProposer(-1.0, 1.0, goal_dim=2, seed=0)
+    cast = DTypeCastTransform(torch.float32, torch.float64, in_keys=["desired_goal"])
+    td = TransformedEnv(CrossGrid(batch_size=2), Compose(cast, ResetGoal(proposer))).reset()
+    assert td["desired_goal"].dtype == torch.float64 and bool((td["desired_goal"].abs() <= 1).all())
+
+
 def test_a_goal_reader_inserted_before_it_later_is_caught_at_the_first_reset():
     env = TransformedEnv(CrossGrid(batch_size=2), ResetGoal(UniformGoalProposer(-1.0, 1.0, goal_dim=2, seed=0)))
     env.insert_transform(0, cat())
