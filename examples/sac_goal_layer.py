@@ -78,10 +78,11 @@ def main(cfg: Config) -> dict:
     preset = PRESETS.get(cfg.env, PRESETS["FetchReach-v4"])  # other GoalEnv ids: FetchReach's settings
     cfg = dataclasses.replace(cfg, **{k: v for k, v in preset.items() if not getattr(cfg, k)})
     torch.manual_seed(cfg.seed)
+    torch.set_num_threads(1)  # small networks: one thread is the fastest, above all on a shared CPU
     task = make_task(cfg.env, seed=cfg.seed, targets_from_env=cfg.env != "crossgrid")
     goals = task.eval_goals["space" if "space" in task.eval_goals else "target"]
 
-    # -- the goal layer: Directed HER proposes every episode's goal at reset --------------------------------------
+    # -- the goal layer: Directed HER proposes each episode's goal at reset (discriminator pretrained on random steps)
     base = task.make_base(cfg.n_envs, cfg.seed)
     if task.layout is not None:  # the grids' bounded specs: positions ~1 beside velocities ~0.01
         space = base.observation_spec["observation"].space
@@ -89,7 +90,6 @@ def main(cfg: Config) -> dict:
     else:  # the spread of a random rollout's observations and of the goals the env draws itself
         norms = spread(base.rollout(task.horizon)["observation"].reshape(-1, task.obs_dim)), spread(task.targets)
     proposer = DirectedHERProposer(TargetDiscriminator(task.goal_dim), task.targets, seed=cfg.seed)
-    # the discriminator first learns the targets against the achieved goals of random rollouts
     proposer.pretrain(base.rollout(task.horizon // 3)["next", "achieved_goal"].reshape(-1, task.goal_dim))
     env = TransformedEnv(base, ResetGoal(proposer))
     eval_env = TransformedEnv(task.make_base(len(goals), cfg.seed + 1), ResetGoal(FixedGoalProposer(goals)))
@@ -110,8 +110,6 @@ def main(cfg: Config) -> dict:
     loss.make_value_estimator(gamma=cfg.gamma)
     target_update = SoftUpdate(loss, tau=cfg.tau)
     optim = torch.optim.Adam(loss.parameters(), lr=cfg.lr)
-
-    # hindsight goals from the same trajectory's future ("future", k=4: 80 % of the samples relabelled)
     buffer = HindsightReplayBuffer(LazyTensorStorage(cfg.env_steps), task.reward_fn, k=4, batch_size=cfg.batch_size)
     frames = cfg.n_envs * task.horizon
     collector = Collector(
