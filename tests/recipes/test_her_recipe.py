@@ -80,7 +80,9 @@ def test_her_resume_falls_back_on_the_previous_checkpoint(tmp_path, caplog):
     assert "resuming from checkpoint.cycle2/, cycle 2" in caplog.text
     keys = [k for k in her.METRICS if k != "wall_s"]
     assert [{k: r[k] for k in keys} for r in metrics(damaged)] == [{k: r[k] for k in keys} for r in metrics(straight)]
-    assert sorted(p.name for p in damaged.glob("checkpoint*")) == ["checkpoint", "checkpoint.cycle2"]
+    names = sorted(p.name for p in damaged.glob("checkpoint*"))  # the damaged one moved aside, not deleted
+    assert names[:2] == ["checkpoint", "checkpoint.cycle2"] and len(names) == 3
+    assert names[2].startswith("checkpoint.unreadable-") and (damaged / names[2] / "state.pt").is_file()
     with pytest.raises(SystemExit, match=r"cycles=4: the run in .* is at cycle 4 already .*cycles=<more than 4>"):
         her.main([f"resume={damaged}"])  # finished: a resume would have nothing to do
 
