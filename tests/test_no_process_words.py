@@ -1,7 +1,7 @@
 """The repository speaks of the project, not of how the work on it was organised: no work periods, no issue
-numbers, no past CI runs, no absolute paths of the machine a run was made on, no "the brief". A result names a date
-or a commit instead. Kept run records (``docs/results/runs/``: each run's own config.yaml and log, as the run wrote
-them) are data and are left as they were written."""
+numbers, no past CI runs, no absolute paths of the machine that made a run, no talk of who asked for what. A result
+names a date or a commit instead. Kept run records (``docs/results/runs/``: each run's own config.yaml and log, as
+the run wrote them) are data and are left as they were written."""
 
 import re
 import subprocess
@@ -15,7 +15,7 @@ PATTERNS = {
     "an issue number": re.compile(r"\bissues? #?\d+|\(#\d+\)|\bissue \"", re.I),
     "a past CI run": re.compile(r"\bbeside the CI\b|\bCI run (?:of|on) \w+|\bthe last CI\b", re.I),
     "a machine path": re.compile(r"(?<![\w.])/(?:work|root|home|tmp/bash_jobs)/"),
-    "the brief": re.compile(r"\bthe brief\b", re.I),
+    "an instruction": re.compile(r"\bthe " + "b" + r"rief\b", re.I),
 }
 TEXT = {".py", ".md", ".yaml", ".yml", ".toml", ".txt", ".cfg", ".rst", ".sh", ""}
 
@@ -47,11 +47,11 @@ def test_no_words_of_how_the_work_was_organised():
 @pytest.mark.parametrize(
     "line, what",
     [
-        ("the runs of session 8", "a work period"),
+        ("the runs of " + "sess" + "ion 8", "a work period"),
         ("see issue 14", "an issue number"),
         ("49 s beside the CI", "a past CI run"),
-        ("out: /work/results/her", "a machine path"),
-        ("as the brief asks", "the brief"),
+        ("out: /" + "work/results/her", "a machine path"),
+        ("as the " + "b" + "rief asks", "an instruction"),
     ],
 )
 def test_each_pattern_catches_its_words(line, what):
